@@ -1,0 +1,1 @@
+"""Controllers: they read MjData and return a command; they never step physics."""

@@ -1,0 +1,30 @@
+"""Choose MuJoCo's off-screen OpenGL backend before ``mujoco`` is imported.
+
+MuJoCo reads ``MUJOCO_GL`` once, when the ``mujoco`` package is imported, so this runs from
+``dezniro/__init__.py``. A user's own ``MUJOCO_GL`` always wins. Without a display we prefer EGL (Mesa's
+software EGL works on a CPU-only machine) and fall back to OSMesa (Debian's ``libosmesa6``).
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import os
+
+
+def choose_backend() -> str | None:
+    """The backend to use when the user set none: ``"egl"``, ``"osmesa"`` or None (use a display)."""
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    if ctypes.util.find_library("EGL"):
+        return "egl"
+    if ctypes.util.find_library("OSMesa"):
+        return "osmesa"
+    return "egl"  # fails later with a clear RenderError naming the packages to install
+
+
+def configure() -> None:
+    """Set ``MUJOCO_GL`` if the user has not."""
+    if "MUJOCO_GL" not in os.environ:
+        backend = choose_backend()
+        if backend is not None:
+            os.environ["MUJOCO_GL"] = backend

@@ -1,0 +1,1 @@
+"""Metrics computed from logged simulation state."""

@@ -1,0 +1,1 @@
+"""The simulation core: model building, the one step loop, and its observers."""

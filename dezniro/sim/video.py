@@ -1,0 +1,149 @@
+"""Off-screen video: a recorder observer that renders at its own frame rate and streams to x264.
+
+x264 runs in its own process (imageio-ffmpeg), so encoding overlaps with rendering and physics. The video
+is written to a temporary file beside the target and renamed only when complete: an interrupted run
+leaves no half-written ``video.mp4``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Generator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import imageio_ffmpeg
+import mujoco
+import numpy as np
+
+from dezniro.errors import RenderError
+from dezniro.sim.model import resolve
+
+
+@dataclass(frozen=True)
+class VideoConfig:
+    """Render settings. Shadows and reflections are off by default: on a CPU-only machine a 640x480 frame
+    costs ~90 ms with MuJoCo's default 4096 shadow map and ~15 ms without shadows or reflections."""
+
+    camera: str = "overview"
+    width: int = field(default=640, metadata={"min": 16, "max": 3840})
+    height: int = field(default=480, metadata={"min": 16, "max": 2160})
+    fps: float = field(default=30.0, metadata={"gt": 0.0, "max": 240.0})
+    shadows: bool = False
+    reflections: bool = False
+    quality: int = field(default=7, metadata={"min": 1, "max": 10})  # imageio-ffmpeg's 1..10 scale
+
+    def check(self) -> tuple[str, str] | None:
+        """Cross-field rule: x264 with yuv420p needs even frame sizes."""
+        for key in ("width", "height"):
+            if getattr(self, key) % 2:
+                return key, f"expected an even number of pixels (H.264 yuv420p), got {getattr(self, key)}"
+        return None
+
+
+@dataclass(frozen=True)
+class Marker:
+    """A visual-only sphere drawn into the rendered scene (e.g. the current target), not part of physics."""
+
+    pos: tuple[float, float, float]  # [m]
+    radius_m: float = 0.08
+    rgba: tuple[float, float, float, float] = (0.1, 0.9, 0.2, 0.6)
+
+
+MarkerFn = Callable[[float], Sequence[Marker]]
+
+
+def make_renderer(model: mujoco.MjModel, config: VideoConfig) -> mujoco.Renderer:
+    """A renderer with the configured size and flags; a clear RenderError if OpenGL cannot start."""
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, config.width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, config.height)
+    try:
+        renderer = mujoco.Renderer(model, height=config.height, width=config.width)
+    except Exception as err:  # mujoco raises ImportError, RuntimeError or a GL error depending on the backend
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        raise RenderError(
+            f"cannot start off-screen rendering with MUJOCO_GL={backend}: {err}. Install Debian's libegl1 and "
+            "libgl1-mesa-dri for EGL, or libosmesa6 and set MUJOCO_GL=osmesa; or run with --no-video"
+        ) from err
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = config.shadows
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = config.reflections
+    return renderer
+
+
+def add_markers(scene: mujoco.MjvScene, markers: Sequence[Marker]) -> None:
+    """Append marker spheres to an updated scene."""
+    for marker in markers:
+        if scene.ngeom >= scene.maxgeom:
+            return
+        mujoco.mjv_initGeom(
+            scene.geoms[scene.ngeom],
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=np.array([marker.radius_m, 0.0, 0.0]),
+            pos=np.asarray(marker.pos, dtype=float),
+            mat=np.eye(3).flatten(),
+            rgba=np.asarray(marker.rgba, dtype=np.float32),
+        )
+        scene.ngeom += 1
+
+
+class VideoRecorder:
+    """Observer that renders a frame whenever simulated time passes the next frame time (its own fps)."""
+
+    def __init__(self, path: Path, config: VideoConfig, markers: MarkerFn | None = None) -> None:
+        self.path = Path(path)
+        self.config = config
+        self.markers = markers
+        self.frames = 0
+        self._writer: Generator[Any, Any, None] | None = None
+        self._tmp = self.path.with_name(f".{self.path.stem}.partial{self.path.suffix}")
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
+        self._camera = resolve(model, mujoco.mjtObj.mjOBJ_CAMERA, self.config.camera)
+        self._renderer = make_renderer(model, self.config)
+        self._frame_dt = 1.0 / self.config.fps
+        self._next_t = data.time
+        self._writer = imageio_ffmpeg.write_frames(
+            str(self._tmp),
+            (self.config.width, self.config.height),
+            fps=self.config.fps,
+            codec="libx264",
+            quality=self.config.quality,
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+        )
+        self._writer.send(None)
+        self.frames = 0
+
+    def __call__(self, data: mujoco.MjData) -> None:
+        if data.time + 1e-9 < self._next_t:
+            return
+        self._next_t += self._frame_dt
+        renderer = self._renderer
+        renderer.update_scene(data, camera=self._camera)
+        if self.markers is not None:
+            add_markers(renderer.scene, self.markers(data.time))
+        assert self._writer is not None
+        self._writer.send(renderer.render())
+        self.frames += 1
+
+    def finish(self) -> None:
+        """Flush the encoder and move the complete file into place."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            os.replace(self._tmp, self.path)
+        self._renderer.close()
+
+    def abort(self) -> None:
+        """Stop the encoder and delete the partial file (after an error or Ctrl-C)."""
+        if self._writer is not None:
+            try:
+                self._writer.close()
+            except Exception:  # noqa: BLE001 - the encoder may already be dead; the file goes either way
+                pass
+            self._writer = None
+        self._tmp.unlink(missing_ok=True)
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()

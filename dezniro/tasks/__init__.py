@@ -1,0 +1,9 @@
+"""The task registry: ``task = "<name>"`` in a scenario file picks one of these."""
+
+from __future__ import annotations
+
+from dezniro.tasks.arm import ArmTargetsTask
+from dezniro.tasks.base import Task
+from dezniro.tasks.gain_sweep import GainSweepTask
+
+TASKS: dict[str, Task] = {task.name: task for task in (ArmTargetsTask(), GainSweepTask())}

@@ -1,0 +1,259 @@
+"""The model lab's 3-link arm: reach Cartesian targets through IK, a minimum-jerk joint reference and PID.
+
+Used by ``arm-pid``, ``arm-payload``, ``arm-payload-tuned`` and ``arm-payload-feedforward``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.arm3.kinematics import Arm3
+from dezniro.control.joint_trajectory import Feedforward, JointTrajectoryController
+from dezniro.control.pid import PidGains
+from dezniro.control.trajectory import Segment, piecewise_reference
+from dezniro.errors import ScenarioError, UnreachableError
+from dezniro.scenario import Scenario
+from dezniro.sim.episode import Episode, simulate
+from dezniro.sim.model import build_spec, compile_spec, resolve
+from dezniro.sim.video import Marker
+from dezniro.tasks.base import Metrics, RunContext, TaskResult
+
+ARM = Arm3()
+JOINTS = ("q0", "q1", "q2")
+EE_SITE = "ee"
+HOME_KEY = "home"
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Joint PID gains, one per joint (q0, q1, q2), and the feedforward term."""
+
+    kp: Vec3 = field(metadata={"min": 0.0, "unit": "N·m/rad"})
+    kd: Vec3 = field(metadata={"min": 0.0, "unit": "N·m·s/rad"})
+    ki: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "unit": "N·m/(rad·s)"})
+    integral_limit_rad_s: Vec3 = field(default=(0.5, 0.5, 0.5), metadata={"min": 0.0, "unit": "rad·s"})
+    feedforward: Feedforward = "none"
+
+    def gains(self) -> PidGains:
+        """The gains as the PID takes them."""
+        return PidGains(kp=self.kp, ki=self.ki, kd=self.kd, integral_limit=self.integral_limit_rad_s)
+
+
+@dataclass(frozen=True)
+class TargetsConfig:
+    """Cartesian targets [m], each reached by a move of ``move_s`` and held for ``hold_s``.
+
+    The error at a target is measured over the last ``settle_window_s`` of its hold. ``ik_solution`` picks
+    among the IK solutions: ``nearest`` (least joint motion from the previous goal), ``elbow-up`` or
+    ``elbow-down`` (then the nearest of those).
+    """
+
+    xyz_m: tuple[Vec3, ...] = field(metadata={"min_len": 1})
+    move_s: float = field(metadata={"min": 0.0, "unit": "s"})
+    hold_s: float = field(metadata={"gt": 0.0, "unit": "s"})
+    settle_window_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
+    ik_solution: Literal["nearest", "elbow-up", "elbow-down"] = "nearest"
+
+    def check(self) -> tuple[str, str] | None:
+        """The settle window must fit in a hold."""
+        if self.settle_window_s > self.hold_s:
+            return "settle_window_s", f"expected at most hold_s = {self.hold_s:g} s, got {self.settle_window_s:g}"
+        return None
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """Another arm scenario to run on the same targets, so the metrics compare the two controllers."""
+
+    scenario: str = ""
+
+
+@dataclass(frozen=True)
+class ArmTargetsParams:
+    """The arm task's sections of a scenario file."""
+
+    controller: ControllerConfig
+    targets: TargetsConfig
+    compare: CompareConfig = CompareConfig()
+
+
+def choose_solution(
+    solutions: list[NDArray[np.float64]], previous: NDArray[np.float64], rule: str
+) -> NDArray[np.float64]:
+    """Pick one IK solution and unwrap it next to ``previous`` so the joints take the short way round."""
+    unwrapped = [previous + np.remainder(s - previous + math.pi, 2 * math.pi) - math.pi for s in solutions]
+    if rule != "nearest":
+        elbow_z = [ARM.l1 * math.sin(s[1]) for s in unwrapped]
+        best = max(elbow_z) if rule == "elbow-up" else min(elbow_z)
+        unwrapped = [s for s, z in zip(unwrapped, elbow_z) if abs(z - best) < 1e-9]
+    return min(unwrapped, key=lambda s: float(np.sum((s - previous) ** 2)))
+
+
+def joint_goals(targets: TargetsConfig, q_home: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The joint goal of every target, each chosen relative to the previous one."""
+    goals = []
+    previous = q_home
+    for xyz in targets.xyz_m:
+        previous = choose_solution(ARM.ik(xyz, q0_on_axis=float(previous[0])), previous, targets.ik_solution)
+        goals.append(previous)
+    return goals
+
+
+def schedule_s(targets: TargetsConfig) -> float:
+    """Time to move to and hold every target [s]."""
+    return len(targets.xyz_m) * (targets.move_s + targets.hold_s)
+
+
+class ArmTargetsTask:
+    """``task = "arm-targets"``."""
+
+    name: ClassVar[str] = "arm-targets"
+    Params: ClassVar[type] = ArmTargetsParams
+
+    def validate(self, scenario: Scenario) -> None:
+        p: ArmTargetsParams = scenario.params
+        src = scenario.source
+        for i, xyz in enumerate(p.targets.xyz_m):
+            try:
+                ARM.ik(xyz)
+            except UnreachableError as err:
+                raise UnreachableError(f"{src}: key 'targets.xyz_m[{i}]': {err}") from err
+        need = schedule_s(p.targets)
+        if scenario.common.duration_s + 1e-9 < need:
+            raise ScenarioError(
+                f"{src}: key 'duration_s': expected at least {need:g} s (every target's move and hold), "
+                f"got {scenario.common.duration_s:g}"
+            )
+        if p.compare.scenario:
+            from dezniro.scenario import load
+
+            other = load(p.compare.scenario)
+            if other.common.task != self.name or other.params.targets.xyz_m != p.targets.xyz_m:
+                raise ScenarioError(
+                    f"{src}: key 'compare.scenario': '{p.compare.scenario}' must be an arm-targets scenario "
+                    "with the same targets"
+                )
+
+    def metric_names(self, scenario: Scenario) -> set[str]:
+        p: ArmTargetsParams = scenario.params
+        out = {
+            "max_target_error_m",
+            "rms_tracking_error_m",
+            "saturation_fraction",
+            "max_contacts",
+            "duration_s",
+        }
+        out |= {f"target_{i + 1}_error_m" for i in range(len(p.targets.xyz_m))}
+        out |= {f"peak_torque_{j}_Nm" for j in JOINTS}
+        out |= {f"final_error_{j}_rad" for j in JOINTS}
+        if p.compare.scenario:
+            out |= {
+                "baseline_rms_tracking_error_m",
+                "baseline_max_target_error_m",
+                "tracking_error_ratio",
+                "max_gain_ratio",
+            }
+        return out
+
+    def episode(self, scenario: Scenario) -> tuple[Episode, dict[str, NDArray[np.float64]]]:
+        """The model, controller and reference of a run (no video, nothing written)."""
+        c = scenario.common
+        p: ArmTargetsParams = scenario.params
+        spec = build_spec(c.model)
+        model = compile_spec(spec)
+        for joint in JOINTS:
+            resolve(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, resolve(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
+        q_home = data.qpos.copy()
+        goals = joint_goals(p.targets, q_home)
+        segments = [Segment(g, p.targets.move_s, p.targets.hold_s) for g in goals]
+        n_ticks = round(c.duration_s / c.control_dt_s)
+        t = np.arange(n_ticks + 1) * c.control_dt_s
+        q_ref, qd_ref, qdd_ref = piecewise_reference(q_home, segments, t)
+        controller = JointTrajectoryController(
+            q_ref, qd_ref, qdd_ref, p.controller.gains(), c.control_dt_s, p.controller.feedforward
+        )
+        period = p.targets.move_s + p.targets.hold_s
+        targets = np.array(p.targets.xyz_m)
+
+        def markers(time_s: float) -> list[Marker]:
+            i = min(int(time_s // period), len(targets) - 1)
+            return [Marker(pos=tuple(targets[i]))]
+
+        episode = Episode(spec, model, data, controller, log_sites=(EE_SITE,), markers=markers)
+        return episode, {"q_ref": q_ref, "qd_ref": qd_ref, "qdd_ref": qdd_ref}
+
+    def measure(self, scenario: Scenario, ctx: RunContext | None) -> TaskResult:
+        """Run one episode and compute the arm metrics (``ctx`` None: headless, nothing written)."""
+        c = scenario.common
+        p: ArmTargetsParams = scenario.params
+        episode, ref = self.episode(scenario)
+        video_path = ctx.out_dir / "video.mp4" if ctx is not None and ctx.video else None
+        log, _ = simulate(
+            episode, c.duration_s, c.control_dt_s, video_path, c.video, ctx.progress if ctx else None
+        )
+        arrays = log.arrays()
+        time = arrays["time"]
+        ee = arrays["pos/ee"]
+        n = len(time)
+        q_ref = ref["q_ref"][:n]
+        ee_ref = np.array([ARM.fk(q) for q in q_ref])
+        period = p.targets.move_s + p.targets.hold_s
+        target_idx = np.minimum((time // period).astype(int), len(p.targets.xyz_m) - 1)
+        target_xyz = np.array(p.targets.xyz_m)[target_idx]
+        err = np.linalg.norm(ee - target_xyz, axis=1)
+        metrics: Metrics = {}
+        for i in range(len(p.targets.xyz_m)):
+            end = (i + 1) * period
+            window = (time >= end - p.targets.settle_window_s - 1e-9) & (time <= end + 1e-9) & (target_idx == i)
+            metrics[f"target_{i + 1}_error_m"] = float(err[window].max()) if window.any() else None
+        measured = [v for k, v in metrics.items() if v is not None]
+        metrics["max_target_error_m"] = (
+            float(max(measured)) if len(measured) == len(p.targets.xyz_m) else None  # type: ignore[type-var]
+        )
+        metrics["rms_tracking_error_m"] = float(np.sqrt(np.mean(np.sum((ee - ee_ref) ** 2, axis=1))))
+        limits = np.abs(episode.model.actuator_ctrlrange).min(axis=1)
+        ctrl = arrays["ctrl"]
+        for j, joint in enumerate(JOINTS):
+            metrics[f"peak_torque_{joint}_Nm"] = float(np.abs(ctrl[:, j]).max())
+            metrics[f"final_error_{joint}_rad"] = float(q_ref[-1, j] - arrays["qpos"][-1, j])
+        metrics["saturation_fraction"] = float(np.mean(np.any(np.abs(ctrl) >= limits - 1e-9, axis=1)))
+        metrics["max_contacts"] = int(arrays["ncon"].max())
+        metrics["duration_s"] = round(float(time[-1]), 9)
+        arrays["target/q_ref"] = q_ref
+        arrays["target/qd_ref"] = ref["qd_ref"][:n]
+        arrays["target/xyz"] = target_xyz
+        arrays["target/ee_ref"] = ee_ref
+        return TaskResult(metrics=metrics, arrays=arrays, spec=episode.spec)
+
+    def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
+        p: ArmTargetsParams = scenario.params
+        result = self.measure(scenario, ctx)
+        if p.compare.scenario:
+            from dezniro.scenario import load
+
+            base = load(p.compare.scenario)
+            base = dataclasses.replace(base, common=dataclasses.replace(base.common, duration_s=scenario.common.duration_s))
+            base_result = self.measure(base, None)
+            m = result.metrics
+            b = base_result.metrics
+            m["baseline_rms_tracking_error_m"] = b["rms_tracking_error_m"]
+            m["baseline_max_target_error_m"] = b["max_target_error_m"]
+            m["tracking_error_ratio"] = float(m["rms_tracking_error_m"]) / float(b["rms_tracking_error_m"])  # type: ignore[arg-type]
+            ours, theirs = p.controller, base.params.controller
+            ratios = [a / b_ for a, b_ in zip(ours.kp + ours.kd, theirs.kp + theirs.kd) if b_ > 0]
+            m["max_gain_ratio"] = float(max(ratios))
+            result.arrays["baseline/pos/ee"] = base_result.arrays["pos/ee"]
+        from dezniro.plots import plot_arm_run
+
+        result.files += plot_arm_run(result.arrays, JOINTS, ctx.out_dir)
+        return result
