@@ -1,6 +1,6 @@
 <mujoco model="arm3 scene">
   <compiler angle="radian" autolimits="true"/>
-  <include file="arm3.xml"/>
+  <include file="part.xml"/>
 
   <!-- 2 ms physics step: the PID runs at 500 Hz, one physics step per control tick -->
   <option timestep="0.002" integrator="implicitfast"/>
