@@ -21,9 +21,9 @@ from dezniro.control.trajectory import Segment, piecewise_reference
 from dezniro.errors import ScenarioError, UnreachableError
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode, simulate
-from dezniro.sim.model import build_spec, compile_spec, resolve
+from dezniro.sim.model import resolve
 from dezniro.sim.video import Marker
-from dezniro.tasks.base import Metrics, RunContext, TaskResult
+from dezniro.tasks.base import Metrics, RunContext, TaskResult, build_model
 
 ARM = Arm3()
 JOINTS = ("q0", "q1", "q2")
@@ -132,6 +132,8 @@ class ArmTargetsTask:
                 f"{src}: key 'duration_s': expected at least {need:g} s (every target's move and hold), "
                 f"got {scenario.common.duration_s:g}"
             )
+        # Last, once the file itself is valid: the model builds and its timestep fits the control period.
+        build_model(scenario)
         if p.compare.scenario:
             from dezniro.scenario import load
 
@@ -167,8 +169,7 @@ class ArmTargetsTask:
         """The model, controller and reference of a run (no video, nothing written)."""
         c = scenario.common
         p: ArmTargetsParams = scenario.params
-        spec = build_spec(c.model)
-        model = compile_spec(spec)
+        spec, model = build_model(scenario)
         for joint in JOINTS:
             resolve(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         data = mujoco.MjData(model)

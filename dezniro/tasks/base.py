@@ -52,3 +52,24 @@ class Task(Protocol):
     def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
         """Run the scenario through the step loop and measure it."""
         ...
+
+
+def build_model(scenario: Scenario) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    """Build and compile the scenario's model, and check its control period against the model's timestep.
+
+    Errors name the scenario file and the key to change.
+    """
+    from dezniro.errors import ModelError, ScenarioError
+    from dezniro.sim.loop import substeps
+    from dezniro.sim.model import build_spec, compile_spec
+
+    try:
+        spec = build_spec(scenario.common.model)
+        model = compile_spec(spec)
+    except ModelError as err:
+        raise ModelError(f"{scenario.source}: {err}") from err
+    try:
+        substeps(model, scenario.common.control_dt_s)
+    except ScenarioError as err:
+        raise ScenarioError(f"{scenario.source}: key 'control_dt_s': {err}") from err
+    return spec, model
