@@ -56,10 +56,12 @@ def test_prismatic_joint_adds_to_d():
 def test_fk_matches_mujoco_site(arm_model):
     data = mujoco.MjData(arm_model)
     rng = np.random.default_rng(RNG_SEED)
-    for q in rng.uniform(-math.pi, math.pi, (200, 3)):
+    qs = rng.uniform(-math.pi, math.pi, (200, 3))
+    for q, batch in zip(qs, ARM.fk_many(qs)):
         site = _site(arm_model, data, q)
         assert np.abs(ARM.fk_dh(q) - site).max() < 1e-9
         assert np.abs(ARM.fk(q) - site).max() < 1e-9
+        assert np.abs(batch - site).max() < 1e-9
 
 
 def test_workspace_shell():

@@ -69,7 +69,7 @@ def test_pd_static_droop_equals_gravity_over_kp():
 
     log, _ = simulate(episode, sc.common.duration_s, sc.common.control_dt_s)
     model, data = episode.model, episode.data
-    error = ref["q_ref"][-1] - log.qpos[log.n - 1]
+    error = ref["q_ref"][-1] - log.qpos[-1]
     mujoco.mj_forward(model, data)
     kp = np.array(sc.params.controller.kp)
     np.testing.assert_allclose(kp * error, data.qfrc_bias, atol=1e-3)

@@ -89,3 +89,31 @@ def test_same_inputs_same_trajectory_to_the_bit(arm_model):
         return data.qpos.tobytes() + data.qvel.tobytes()
 
     assert once() == once()
+
+
+class Probe:
+    """An in-loop observer recording what MjData held at each tick, to check the logger's replay against."""
+
+    def reset(self, model, data, n_ticks):
+        self.site, self.ncon = [], []
+
+    def __call__(self, data):
+        self.site.append(data.site_xpos[0].copy())
+        self.ncon.append(data.ncon)
+
+
+def test_logger_replay_equals_what_the_loop_saw(arm_model):
+    from dezniro.sim.observers import TrajectoryLogger
+
+    data = mujoco.MjData(arm_model)
+    logger, probe = TrajectoryLogger(sites=("ee",)), Probe()
+
+    class Fall(Hold):  # zero torque: the arm falls onto the floor, so contacts appear
+        pass
+
+    loop.run(arm_model, data, Fall(), [logger, probe], duration_s=2.0, control_dt_s=0.002)
+    arrays = logger.arrays()
+    assert arrays["pos/ee"].tobytes() == np.array(probe.site).tobytes()
+    assert arrays["ncon"].tolist() == probe.ncon and max(probe.ncon) > 0
+    np.testing.assert_allclose(arrays["pos/ee"], Arm3().fk_many(arrays["qpos"]), atol=1e-9)
+    assert arrays["time"][0] == 0.0 and arrays["time"][-1] == pytest.approx(2.0)

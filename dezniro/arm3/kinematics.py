@@ -73,6 +73,12 @@ class Arm3:
             [math.cos(q0) * s, math.sin(q0) * s, self.l0 + self.l1 * math.sin(q1) + self.l2 * math.sin(q1 + q2)]
         )
 
+    def fk_many(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """End-effector positions [m] of many configurations at once, q of shape (n, 3)."""
+        q0, q1, q2 = np.asarray(q, dtype=float).T
+        s = self.l1 * np.cos(q1) + self.l2 * np.cos(q1 + q2)
+        return np.column_stack([np.cos(q0) * s, np.sin(q0) * s, self.l0 + self.l1 * np.sin(q1) + self.l2 * np.sin(q1 + q2)])
+
     def in_workspace(self, xyz: Sequence[float]) -> bool:
         """True if the point lies in the shell r_min <= |xyz - shoulder| <= r_max."""
         r = float(np.linalg.norm(np.asarray(xyz, dtype=float) - self.shoulder))

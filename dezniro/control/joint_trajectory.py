@@ -58,7 +58,9 @@ class JointTrajectoryController:
         self._mulm_out = np.zeros(model.nv)
 
     def __call__(self, data: mujoco.MjData) -> list[float]:
-        k = min(int(data.time * self._inv_dt + 0.5), self._last)
+        k = int(data.time * self._inv_dt + 0.5)
+        if k > self._last:
+            k = self._last
         tau_ff = None
         if self.feedforward == "bias":
             tau_ff = self._bias.tolist()

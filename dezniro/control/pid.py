@@ -33,42 +33,46 @@ class JointPid:
         n = len(gains.kp)
         if not (len(gains.ki) == len(gains.kd) == len(gains.integral_limit) == len(torque_limit) == n):
             raise ValueError("every gain vector and the torque limits must have one entry per joint")
-        self._kp = list(gains.kp)
-        self._ki = list(gains.ki)
-        self._kd = list(gains.kd)
-        self._ilim = list(gains.integral_limit)
-        self._tlim = [float(v) for v in torque_limit]
+        # One tuple per joint, iterated with zip: the cheapest loop CPython offers for a handful of joints.
+        self._joints = [
+            (float(kp), float(ki), float(kd), float(ilim), float(tlim), j)
+            for j, (kp, ki, kd, ilim, tlim) in enumerate(
+                zip(gains.kp, gains.ki, gains.kd, gains.integral_limit, torque_limit)
+            )
+        ]
+        self._pd = [(float(kp), float(kd), float(tlim)) for kp, kd, tlim in zip(gains.kp, gains.kd, torque_limit)]
         self._dt = dt_s
-        self._n = range(n)
+        self._uses_integral = any(ki != 0.0 for ki in gains.ki)
         self.integral = [0.0] * n
 
     def reset(self) -> None:
         """Forget the integral."""
-        self.integral = [0.0] * len(self._kp)
+        self.integral = [0.0] * len(self._joints)
 
     def __call__(
         self, q: list[float], qd: list[float], q_ref: list[float], qd_ref: list[float], tau_ff: list[float] | None
     ) -> list[float]:
         """One control tick: torques [N·m] from measured and reference joint states."""
-        out = [0.0] * len(self._kp)
+        if tau_ff is None and not self._uses_integral:
+            # PD fast path (the lab's gains all have Ki = 0): no integral bookkeeping per joint.
+            out = []
+            for (kp, kd, lim), qj, vj, rj, rvj in zip(self._pd, q, qd, q_ref, qd_ref):
+                u = kp * (rj - qj) + kd * (rvj - vj)
+                out.append(lim if u > lim else (-lim if u < -lim else u))
+            return out
         integral = self.integral
-        for j in self._n:
+        dt = self._dt
+        out = [0.0] * len(self._joints)
+        for kp, ki, kd, ilim, lim, j in self._joints:
             e = q_ref[j] - q[j]
-            u = self._kp[j] * e + self._ki[j] * integral[j] + self._kd[j] * (qd_ref[j] - qd[j])
+            u = kp * e + ki * integral[j] + kd * (qd_ref[j] - qd[j])
             if tau_ff is not None:
                 u += tau_ff[j]
-            lim = self._tlim[j]
-            if u > lim:
-                u = lim
-                saturated = 1
-            elif u < -lim:
-                u = -lim
-                saturated = -1
-            else:
-                saturated = 0
-            if self._ki[j] != 0.0 and not (saturated * e > 0):
-                i = integral[j] + e * self._dt
-                ilim = self._ilim[j]
+            saturated = 1 if u > lim else (-1 if u < -lim else 0)
+            if saturated:
+                u = lim * saturated
+            if ki != 0.0 and not saturated * e > 0:
+                i = integral[j] + e * dt
                 integral[j] = ilim if i > ilim else (-ilim if i < -ilim else i)
             out[j] = u
         return out

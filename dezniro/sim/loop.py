@@ -103,18 +103,20 @@ def run(
         obs.reset(model, data, n_ticks + 1)
     ctrl = data.ctrl
     step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-    for k in range(n_ticks):
-        step1(model, data)
-        ctrl[:] = controller(data)
-        for obs in observers:
-            obs(data)
-        step2(model, data)
-        if n_sub > 1:
-            step(model, data, n_sub - 1)
-        if k % HEALTH_CHECK_TICKS == 0:
-            _check_health(data)
-            if progress is not None:
-                progress(k / n_ticks)
+    rest = n_sub - 1
+    # Ticks run in chunks so the health check costs nothing per tick; the inner loop is the hot path.
+    for chunk in range(0, n_ticks, HEALTH_CHECK_TICKS):
+        for _ in range(min(HEALTH_CHECK_TICKS, n_ticks - chunk)):
+            step1(model, data)
+            ctrl[:] = controller(data)
+            for obs in observers:
+                obs(data)
+            step2(model, data)
+            if rest:
+                step(model, data, rest)
+        _check_health(data)
+        if progress is not None:
+            progress(chunk / n_ticks)
     # The final state, observed with the last command still applied.
     step1(model, data)
     _check_health(data)

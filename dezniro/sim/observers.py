@@ -1,4 +1,11 @@
-"""Observers the step loop calls every control tick: the trajectory logger (the video recorder is in video.py)."""
+"""The trajectory logger: the observer that records every control tick (the video recorder is in video.py).
+
+Per tick it copies MuJoCo's state vector (time, qpos, qvel, act, ctrl, mocap poses) with one
+``mj_getState`` call, the cheapest complete record there is. World poses of sites and bodies and the
+contact count are position-dependent, so ``arrays()`` recomputes them after the run by setting each logged
+state on a scratch ``MjData`` and calling ``mj_kinematics`` and ``mj_collision``: the same computation the
+loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the loop.
+"""
 
 from __future__ import annotations
 
@@ -11,12 +18,22 @@ from scipy.spatial.transform import Rotation
 
 from dezniro.sim.model import resolve
 
+_T = mujoco.mjtState
+# The fields we keep, in MuJoCo's own order within a state vector.
+_FIELDS = (
+    ("time", _T.mjSTATE_TIME),
+    ("qpos", _T.mjSTATE_QPOS),
+    ("qvel", _T.mjSTATE_QVEL),
+    ("act", _T.mjSTATE_ACT),
+    ("ctrl", _T.mjSTATE_CTRL),
+    ("mocap_pos", _T.mjSTATE_MOCAP_POS),
+    ("mocap_quat", _T.mjSTATE_MOCAP_QUAT),
+)
+STATE_SPEC = int(sum(int(bit) for _, bit in _FIELDS))
+
 
 class TrajectoryLogger:
-    """Records time, qpos, qvel, ctrl, the contact count and the world pose of named sites and bodies at every control tick.
-
-    Buffers are allocated at reset, so a tick costs a few array copies and no allocation.
-    """
+    """Records the full state at every control tick; derives site and body poses and contacts afterwards."""
 
     def __init__(self, sites: Sequence[str] = (), bodies: Sequence[str] = ()) -> None:
         self.site_names = tuple(sites)
@@ -24,57 +41,94 @@ class TrajectoryLogger:
         self.n = 0
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
+        self._model = model
         self._site_ids = [resolve(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in self.site_names]
         self._body_ids = [resolve(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in self.body_names]
-        self.time = np.zeros(n_ticks)
-        self.qpos = np.zeros((n_ticks, model.nq))
-        self.qvel = np.zeros((n_ticks, model.nv))
-        self.ctrl = np.zeros((n_ticks, model.nu))
-        self.ncon = np.zeros(n_ticks, dtype=np.int32)
-        self._site_pos = np.zeros((n_ticks, len(self._site_ids), 3))
-        self._site_mat = np.zeros((n_ticks, len(self._site_ids), 9))
-        self._body_pos = np.zeros((n_ticks, len(self._body_ids), 3))
-        self._body_quat = np.zeros((n_ticks, len(self._body_ids), 4))
+        self.states = np.zeros((n_ticks, mujoco.mj_stateSize(model, STATE_SPEC)))
+        self._rows = list(self.states)  # row views made once, not per tick
         self.n = 0
+        self._derived: dict[str, NDArray[np.float64]] | None = None
 
     def __call__(self, data: mujoco.MjData) -> None:
-        i = self.n
-        self.time[i] = data.time
-        self.qpos[i] = data.qpos
-        self.qvel[i] = data.qvel
-        self.ctrl[i] = data.ctrl
-        self.ncon[i] = data.ncon
-        if self._site_ids:
-            self._site_pos[i] = data.site_xpos[self._site_ids]
-            self._site_mat[i] = data.site_xmat[self._site_ids]
-        if self._body_ids:
-            self._body_pos[i] = data.xpos[self._body_ids]
-            self._body_quat[i] = data.xquat[self._body_ids]
-        self.n = i + 1
+        mujoco.mj_getState(self._model, data, self._rows[self.n], STATE_SPEC)
+        self.n += 1
+
+    def field(self, name: str) -> NDArray[np.float64]:
+        """One state field over time, e.g. ``field("qpos")`` of shape (n, nq)."""
+        offset = 0
+        for key, bit in _FIELDS:
+            size = mujoco.mj_stateSize(self._model, bit)
+            if key == name:
+                out = self.states[: self.n, offset : offset + size]
+                return out[:, 0] if key == "time" else out
+            offset += size
+        raise KeyError(name)
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        return self.field("time")
+
+    @property
+    def qpos(self) -> NDArray[np.float64]:
+        return self.field("qpos")
+
+    def _derive(self) -> dict[str, NDArray[np.float64]]:
+        if self._derived is not None:
+            return self._derived
+        model = self._model
+        scratch = mujoco.MjData(model)
+        n = self.n
+        # Whole arrays are copied per sample (a plain memcpy) and the named rows picked out afterwards:
+        # per-sample fancy indexing costs more than the physics it replays.
+        want_sites, want_bodies = bool(self._site_ids), bool(self._body_ids)
+        site_pos = np.zeros((n, model.nsite, 3)) if want_sites else None
+        site_mat = np.zeros((n, model.nsite, 9)) if want_sites else None
+        body_pos = np.zeros((n, model.nbody, 3)) if want_bodies else None
+        body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
+        ncon = np.zeros(n, dtype=np.int32)
+        sx, sm, bx, bq = scratch.site_xpos, scratch.site_xmat, scratch.xpos, scratch.xquat
+        set_state, states = mujoco.mj_setState, self._rows
+        kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
+        for i in range(n):
+            set_state(model, scratch, states[i], STATE_SPEC)
+            kinematics(model, scratch)
+            collision(model, scratch)
+            if want_sites:
+                site_pos[i] = sx  # type: ignore[index]
+                site_mat[i] = sm  # type: ignore[index]
+            if want_bodies:
+                body_pos[i] = bx  # type: ignore[index]
+                body_quat[i] = bq  # type: ignore[index]
+            ncon[i] = scratch.ncon
+        empty3, empty4, empty9 = np.zeros((n, 0, 3)), np.zeros((n, 0, 4)), np.zeros((n, 0, 9))
+        site_pos = site_pos[:, self._site_ids] if site_pos is not None else empty3
+        site_mat = site_mat[:, self._site_ids] if site_mat is not None else empty9
+        body_pos = body_pos[:, self._body_ids] if body_pos is not None else empty3
+        body_quat = body_quat[:, self._body_ids] if body_quat is not None else empty4
+        self._derived = {"site_pos": site_pos, "site_mat": site_mat, "body_pos": body_pos,
+                         "body_quat": body_quat, "ncon": ncon}
+        return self._derived
 
     def site_pos(self, name: str) -> NDArray[np.float64]:
         """World positions [m] of a logged site, shape (n, 3)."""
-        return self._site_pos[: self.n, self.site_names.index(name)]
+        return self._derive()["site_pos"][:, self.site_names.index(name)]
 
     def body_pos(self, name: str) -> NDArray[np.float64]:
         """World positions [m] of a logged body, shape (n, 3)."""
-        return self._body_pos[: self.n, self.body_names.index(name)]
+        return self._derive()["body_pos"][:, self.body_names.index(name)]
 
     def arrays(self) -> dict[str, NDArray[np.float64]]:
         """Everything recorded, keyed as in ``trajectory.npz``; quaternions are (w, x, y, z) like MuJoCo's."""
-        n = self.n
+        derived = self._derive()
         out: dict[str, NDArray[np.float64]] = {
-            "time": self.time[:n],
-            "qpos": self.qpos[:n],
-            "qvel": self.qvel[:n],
-            "ctrl": self.ctrl[:n],
-            "ncon": self.ncon[:n],
+            key: self.field(key).copy() for key, _ in _FIELDS if key == "time" or self.field(key).shape[1]
         }
+        out["ncon"] = derived["ncon"]
         for k, name in enumerate(self.site_names):
-            out[f"pos/{name}"] = self._site_pos[:n, k]
-            xyzw = Rotation.from_matrix(self._site_mat[:n, k].reshape(-1, 3, 3)).as_quat()
+            out[f"pos/{name}"] = derived["site_pos"][:, k]
+            xyzw = Rotation.from_matrix(derived["site_mat"][:, k].reshape(-1, 3, 3)).as_quat(canonical=True)
             out[f"quat/{name}"] = np.roll(xyzw, 1, axis=1)
         for k, name in enumerate(self.body_names):
-            out[f"pos/{name}"] = self._body_pos[:n, k]
-            out[f"quat/{name}"] = self._body_quat[:n, k]
+            out[f"pos/{name}"] = derived["body_pos"][:, k]
+            out[f"quat/{name}"] = derived["body_quat"][:, k]
         return out

@@ -111,8 +111,12 @@ class VideoRecorder:
             quality=self.config.quality,
             macro_block_size=2,
             ffmpeg_log_level="error",
+            # veryfast: x264 shares this CPU with Mesa's software renderer; the default preset's extra
+            # compression costs render time on a 2-core machine (measured in `make bench`).
+            output_params=["-preset", "veryfast"],
         )
         self._writer.send(None)
+        self._frame = np.empty((self.config.height, self.config.width, 3), dtype=np.uint8)
         self.frames = 0
 
     def __call__(self, data: mujoco.MjData) -> None:
@@ -124,7 +128,7 @@ class VideoRecorder:
         if self.markers is not None:
             add_markers(renderer.scene, self.markers(data.time))
         assert self._writer is not None
-        self._writer.send(renderer.render())
+        self._writer.send(renderer.render(out=self._frame))  # the pipe write completes before send returns
         self.frames += 1
 
     def finish(self) -> None:

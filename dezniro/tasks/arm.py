@@ -207,7 +207,7 @@ class ArmTargetsTask:
         ee = arrays["pos/ee"]
         n = len(time)
         q_ref = ref["q_ref"][:n]
-        ee_ref = np.array([ARM.fk(q) for q in q_ref])
+        ee_ref = ARM.fk_many(q_ref)
         period = p.targets.move_s + p.targets.hold_s
         target_idx = np.minimum((time // period).astype(int), len(p.targets.xyz_m) - 1)
         target_xyz = np.array(p.targets.xyz_m)[target_idx]

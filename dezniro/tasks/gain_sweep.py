@@ -83,6 +83,14 @@ def _run_row(scenario: Scenario) -> dict[str, NDArray[np.float64]]:
     return arrays
 
 
+def simulate_rows(row_scenarios: list[Scenario], jobs: int) -> list[dict[str, NDArray[np.float64]]]:
+    """Simulate every row, in ``jobs`` worker processes (each row is independent and deterministic)."""
+    if jobs > 1 and len(row_scenarios) > 1:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(row_scenarios))) as pool:
+            return list(pool.map(_run_row, row_scenarios))
+    return [_run_row(s) for s in row_scenarios]
+
+
 def row_label(i: int, row: GainRow) -> str:
     """``Kp/Ki/Kd`` as the lab's table writes it."""
     return f"{row.kp:g}/{row.ki:g}/{row.kd:g}"
@@ -110,12 +118,7 @@ class GainSweepTask:
     def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
         sweep: SweepConfig = scenario.params.sweep
         row_scenarios = [row_scenario(scenario, row) for row in sweep.rows]
-        jobs = sweep.jobs or ctx.jobs or (os.cpu_count() or 1)
-        if jobs > 1:
-            with ProcessPoolExecutor(max_workers=min(jobs, len(row_scenarios))) as pool:
-                runs = list(pool.map(_run_row, row_scenarios))
-        else:
-            runs = [_run_row(s) for s in row_scenarios]
+        runs = simulate_rows(row_scenarios, sweep.jobs or ctx.jobs or (os.cpu_count() or 1))
         if ctx.progress is not None:
             ctx.progress(1.0)
         responses: list[list[StepResponse]] = []

@@ -1,0 +1,53 @@
+# dezniro: the two commands are `make demo` and `make test`. Everything they need is installed here.
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+# Debian libraries MuJoCo's off-screen EGL renderer needs (Mesa's software EGL works without a GPU).
+DEBIAN_GL := libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libopengl0 libgbm1
+
+.PHONY: all demo test test-fast bench system-deps venv clean
+
+all: test
+
+system-deps:
+	@if ldconfig -p | grep -q 'libEGL_mesa.so.0' && ldconfig -p | grep -q 'libOpenGL.so.0'; then \
+	  echo "system-deps: EGL and OpenGL found"; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "system-deps: installing $(DEBIAN_GL)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_GL) >/dev/null; \
+	else \
+	  echo "system-deps: missing EGL/OpenGL; run as root: apt-get install $(DEBIAN_GL)" >&2; exit 1; \
+	fi
+
+$(STAMP): requirements.lock pyproject.toml
+	@test -n "$(PYTHON)" || { echo "Python 3.11 not found" >&2; exit 1; }
+	@$(MAKE) --no-print-directory system-deps
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+# The headline scenario, with its video: until the dual-arm lab lands it is the arm's arm-pid.
+demo: $(STAMP)
+	$(BIN)/run-scenario arm-pid --out runs/demo --force
+	@echo "video: runs/demo/video.mp4"
+
+# Every test, slow ones included (CI runs exactly this). pytest exit code 5 means no test ran: a failure here.
+test: $(STAMP)
+	@$(BIN)/python -m pytest; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
+
+# Everything but the tests marked slow.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
+
+bench: $(STAMP)
+	$(BIN)/python scripts/bench.py --out bench/results.json
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

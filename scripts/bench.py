@@ -1,0 +1,160 @@
+"""Benchmarks for `make bench`: ratios measured within one run, so a noisy shared machine cancels out.
+
+1. Step loop overhead: our loop (controller + trajectory logger) against raw ``mj_step`` on the same model
+   and the same state, interleaved A/B/A/B, medians reported.
+2. Sim time over wall time of every scenario, headless (simulation and metrics; no plots, no files).
+3. Video cost per frame: our recorder (render + hand-off to the x264 process) against bare
+   ``mujoco.Renderer`` update_scene + render at the same settings.
+
+Writes a JSON file and prints a Markdown table for the README.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import dezniro  # noqa: F401  (chooses the GL backend before mujoco loads)
+import mujoco
+import numpy as np
+
+from dezniro.io import write_json_atomic
+from dezniro.scenario import load, scenario_files
+from dezniro.sim import loop
+from dezniro.sim.observers import TrajectoryLogger
+from dezniro.sim.video import VideoRecorder, make_renderer
+from dezniro.tasks.arm import ArmTargetsTask
+from dezniro.tasks.gain_sweep import row_scenario, simulate_rows
+
+REPEATS = 7
+
+
+def bench_step_loop(name: str) -> dict[str, float]:
+    """Per-tick cost of our loop against a bare Python loop of mj_step, same model, same start state."""
+    sc = load(name)
+    task = ArmTargetsTask()
+    n_ticks = round(sc.common.duration_s / sc.common.control_dt_s)
+    ours, raw, raw_c = [], [], []
+    for _ in range(REPEATS):
+        episode, _ = task.episode(sc)
+        logger = TrajectoryLogger(sites=episode.log_sites)
+        t0 = time.perf_counter()
+        loop.run(episode.model, episode.data, episode.controller, [logger], sc.common.duration_s,
+                 sc.common.control_dt_s)
+        ours.append((time.perf_counter() - t0) / n_ticks)
+
+        episode, _ = task.episode(sc)
+        m, d = episode.model, episode.data
+        n_sub = loop.substeps(m, sc.common.control_dt_s)
+        step = mujoco.mj_step
+        t0 = time.perf_counter()
+        for _ in range(n_ticks):
+            step(m, d, n_sub)
+        raw.append((time.perf_counter() - t0) / n_ticks)
+
+        episode, _ = task.episode(sc)
+        t0 = time.perf_counter()
+        mujoco.mj_step(episode.model, episode.data, n_ticks * n_sub)
+        raw_c.append((time.perf_counter() - t0) / n_ticks)
+    o, r, rc = statistics.median(ours), statistics.median(raw), statistics.median(raw_c)
+    return {"ours_us_per_tick": o * 1e6, "raw_mj_step_us_per_tick": r * 1e6, "raw_nstep_us_per_tick": rc * 1e6,
+            "ratio_vs_mj_step": o / r, "ratio_vs_nstep": o / rc}
+
+
+def bench_realtime() -> dict[str, dict[str, float]]:
+    """Sim seconds per wall second of every scenario, headless."""
+    out: dict[str, dict[str, float]] = {}
+    jobs = os.cpu_count() or 1
+    for name in scenario_files():
+        sc = load(name)
+        walls = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            if sc.common.task == "arm-targets":
+                ArmTargetsTask().measure(sc, None)
+                sim = sc.common.duration_s
+            else:
+                rows = [row_scenario(sc, row) for row in sc.params.sweep.rows]
+                simulate_rows(rows, jobs)
+                sim = sc.common.duration_s * len(rows)
+            walls.append(time.perf_counter() - t0)
+        wall = statistics.median(walls)
+        out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}
+    return out
+
+
+def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, float]:
+    """Recorder cost per frame against bare update_scene + render at the same settings and states."""
+    sc = load(name)
+    episode, _ = ArmTargetsTask().episode(sc)
+    m, d = episode.model, episode.data
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-2, 2, (frames, m.nq))
+    renderer = make_renderer(m, sc.common.video)
+    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, sc.common.video.camera)
+    bare, ours = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for rep in range(3):
+            t0 = time.perf_counter()
+            for q in states:
+                d.qpos[:] = q
+                mujoco.mj_kinematics(m, d)
+                renderer.update_scene(d, camera=cam)
+                renderer.render()
+            bare.append((time.perf_counter() - t0) / frames)
+
+            rec = VideoRecorder(Path(tmp) / f"v{rep}.mp4", sc.common.video)
+            d.time = 0.0
+            rec.reset(m, d, frames)
+            t0 = time.perf_counter()
+            for i, q in enumerate(states):
+                d.qpos[:] = q
+                d.time = i / sc.common.video.fps
+                mujoco.mj_kinematics(m, d)
+                rec(d)
+            ours.append((time.perf_counter() - t0) / frames)
+            assert rec.frames == frames, "the recorder skipped frames: the comparison would be unfair"
+            rec.finish()  # the encoder's flush is not a per-frame cost
+    renderer.close()
+    b, o = statistics.median(bare), statistics.median(ours)
+    v = sc.common.video
+    return {"bare_ms_per_frame": b * 1e3, "recorder_ms_per_frame": o * 1e3, "ratio": o / b,
+            "settings": f"{v.width}x{v.height}, shadows {v.shadows}, reflections {v.reflections}"}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
+    args = parser.parse_args()
+    results = {
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+                   f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
+        "step_loop_arm_pid": bench_step_loop("arm-pid"),
+        "realtime": bench_realtime(),
+        "video_arm_pid": bench_video(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(args.out, results)
+    s, v = results["step_loop_arm_pid"], results["video_arm_pid"]
+    print(f"machine: {results['machine']}\n")
+    print("| measure | ours | reference | ratio | target |")
+    print("|---|---|---|---|---|")
+    print(f"| step loop, arm-pid headless (µs/tick) | {s['ours_us_per_tick']:.2f} | raw mj_step "
+          f"{s['raw_mj_step_us_per_tick']:.2f} | {s['ratio_vs_mj_step']:.2f}x | ≤ 1.5x |")
+    print(f"| video, {v['settings']} (ms/frame) | {v['recorder_ms_per_frame']:.1f} | bare render "
+          f"{v['bare_ms_per_frame']:.1f} | {v['ratio']:.2f}x | ≤ 1.15x |")
+    for name, r in results["realtime"].items():
+        print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
+              f"{r['realtime_factor']:.0f}x | ≥ 200x |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
