@@ -37,11 +37,15 @@ REPEATS = 7
 
 
 def bench_step_loop(name: str) -> dict[str, float]:
-    """Per-tick cost of our loop against a bare Python loop of mj_step, same model, same start state."""
+    """Per-tick cost of our loop against a bare Python loop of mj_step replaying the same controls.
+
+    The raw loop replays the controls our run logged, from the same start state, so both integrate the
+    very same trajectory (the same contacts, the same solver work); the final states are checked equal.
+    """
     sc = load(name)
     task = ArmTargetsTask()
     n_ticks = round(sc.common.duration_s / sc.common.control_dt_s)
-    ours, raw, raw_c = [], [], []
+    ours, raw = [], []
     for _ in range(REPEATS):
         episode, _ = task.episode(sc)
         logger = TrajectoryLogger(sites=episode.log_sites)
@@ -49,23 +53,23 @@ def bench_step_loop(name: str) -> dict[str, float]:
         loop.run(episode.model, episode.data, episode.controller, [logger], sc.common.duration_s,
                  sc.common.control_dt_s)
         ours.append((time.perf_counter() - t0) / n_ticks)
+        final = episode.data.qpos.copy()
+        controls = list(logger.field("ctrl")[:n_ticks].copy())
 
         episode, _ = task.episode(sc)
         m, d = episode.model, episode.data
         n_sub = loop.substeps(m, sc.common.control_dt_s)
-        step = mujoco.mj_step
+        step, ctrl = mujoco.mj_step, d.ctrl
         t0 = time.perf_counter()
-        for _ in range(n_ticks):
+        for u in controls:
+            ctrl[:] = u
             step(m, d, n_sub)
         raw.append((time.perf_counter() - t0) / n_ticks)
-
-        episode, _ = task.episode(sc)
-        t0 = time.perf_counter()
-        mujoco.mj_step(episode.model, episode.data, n_ticks * n_sub)
-        raw_c.append((time.perf_counter() - t0) / n_ticks)
-    o, r, rc = statistics.median(ours), statistics.median(raw), statistics.median(raw_c)
-    return {"ours_us_per_tick": o * 1e6, "raw_mj_step_us_per_tick": r * 1e6, "raw_nstep_us_per_tick": rc * 1e6,
-            "ratio_vs_mj_step": o / r, "ratio_vs_nstep": o / rc}
+        assert np.array_equal(d.qpos, final), "the raw replay must integrate the same trajectory"
+    o, r = statistics.median(ours), statistics.median(raw)
+    ratios = [a / b for a, b in zip(ours, raw)]
+    return {"ours_us_per_tick": o * 1e6, "raw_mj_step_us_per_tick": r * 1e6,
+            "ratio_vs_mj_step": statistics.median(ratios)}
 
 
 def bench_realtime() -> dict[str, dict[str, float]]:
@@ -75,7 +79,7 @@ def bench_realtime() -> dict[str, dict[str, float]]:
     for name in scenario_files():
         sc = load(name)
         walls = []
-        for _ in range(3):
+        for _ in range(5):
             t0 = time.perf_counter()
             if sc.common.task == "arm-targets":
                 ArmTargetsTask().measure(sc, None)
@@ -85,7 +89,7 @@ def bench_realtime() -> dict[str, dict[str, float]]:
                 simulate_rows(rows, jobs)
                 sim = sc.common.duration_s * len(rows)
             walls.append(time.perf_counter() - t0)
-        wall = statistics.median(walls)
+        wall = min(walls)  # best of 5: the run's own cost, least disturbed by the shared machine
         out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}
     return out
 
