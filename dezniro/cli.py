@@ -78,7 +78,12 @@ def overrides_from(args: argparse.Namespace) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``run-scenario`` console script."""
     args = build_parser().parse_args(argv)
-    from dezniro import runner, scenario as scenario_mod  # after argparse: --help stays instant
+    try:  # after argparse, so --help stays instant; MuJoCo reads MUJOCO_GL when it is imported
+        from dezniro import runner
+        from dezniro import scenario as scenario_mod
+    except (ImportError, RuntimeError) as err:
+        print(f"run-scenario: error: cannot load MuJoCo: {err}", file=sys.stderr)
+        return 2
 
     if args.list:
         for name, path in scenario_mod.scenario_files().items():

@@ -61,12 +61,12 @@ class _Ctx:
 def _convert(tp: Any, value: Any, key: str, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
-        args = [a for a in get_args(tp) if a is not type(None)]
+        members = [a for a in get_args(tp) if a is not type(None)]
         if value is None:
             return None
-        if len(args) == 1:
-            return _convert(args[0], value, key, ctx, meta)
-        for arg in args:
+        if len(members) == 1:
+            return _convert(members[0], value, key, ctx, meta)
+        for arg in members:
             try:
                 return _convert(arg, value, key, ctx, meta)
             except ScenarioError:
@@ -99,10 +99,10 @@ def _convert(tp: Any, value: Any, key: str, ctx: _Ctx, meta: Mapping[str, Any]) 
             ctx.fail(key, f"expected {_type_name(tp)}, got {value!r}")
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
-            items = tuple(_convert(args[0], v, f"{key}[{i}]", ctx, meta) for i, v in enumerate(value))
-            if "min_len" in meta and len(items) < meta["min_len"]:
-                ctx.fail(key, f"expected at least {meta['min_len']} items, got {len(items)}")
-            return items
+            seq = tuple(_convert(args[0], v, f"{key}[{i}]", ctx, meta) for i, v in enumerate(value))
+            if "min_len" in meta and len(seq) < meta["min_len"]:
+                ctx.fail(key, f"expected at least {meta['min_len']} items, got {len(seq)}")
+            return seq
         if len(value) != len(args):
             ctx.fail(key, f"expected {_type_name(tp)}, got {len(value)} items")
         return tuple(_convert(a, v, f"{key}[{i}]", ctx, meta) for i, (a, v) in enumerate(zip(args, value)))
@@ -111,7 +111,7 @@ def _convert(tp: Any, value: Any, key: str, ctx: _Ctx, meta: Mapping[str, Any]) 
             ctx.fail(key, f"expected {_type_name(tp)}, got {value!r}")
         _, vt = get_args(tp)
         return {str(k): _convert(vt, v, f"{key}.{k}", ctx, meta) for k, v in value.items()}
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             ctx.fail(key, f"expected a table, got {value!r}")
         return _build(tp, value, key, ctx)

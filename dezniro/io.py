@@ -32,7 +32,12 @@ def _umask() -> int:
 
 def write_text_atomic(path: Path, text: str) -> None:
     """Write UTF-8 text atomically."""
-    _atomic(path, lambda f: f.write(text.encode("utf-8")))
+    data = text.encode("utf-8")
+
+    def write(f: IO[bytes]) -> None:
+        f.write(data)
+
+    _atomic(path, write)
 
 
 def write_json_atomic(path: Path, obj: Mapping[str, Any]) -> None:
@@ -42,4 +47,7 @@ def write_json_atomic(path: Path, obj: Mapping[str, Any]) -> None:
 
 def write_npz_atomic(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Write a compressed .npz atomically."""
-    _atomic(path, lambda f: np.savez_compressed(f, **arrays))
+    def write(f: IO[bytes]) -> None:
+        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+
+    _atomic(path, write)

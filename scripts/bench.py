@@ -12,7 +12,6 @@ Writes a JSON file and prints a Markdown table for the README.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics

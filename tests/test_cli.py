@@ -6,7 +6,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,6 +120,7 @@ def test_diverged_simulation_is_a_failed_run(tmp_path, monkeypatch):
     assert metrics["success"] is False and metrics["diverged"] is True and "diverged" in metrics["reason"]
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_no_half_written_video(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -138,3 +138,21 @@ def test_ctrl_c_leaves_no_half_written_video(tmp_path):
     assert not list(out.glob(".*partial*"))
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True and metrics["success"] is False
+
+
+def test_missing_renderer_is_one_clear_line(tmp_path):
+    import ctypes.util
+
+    if ctypes.util.find_library("OSMesa"):
+        pytest.skip("OSMesa is installed here, so rendering with it would succeed")
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    proc = subprocess.run([*EXE, "arm-pid", "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert_one_line_error(proc, "MUJOCO_GL=osmesa", "--no-video")
+    assert not (tmp_path / "o" / "video.mp4").exists()
+
+
+def test_invalid_gl_backend_is_one_clear_line():
+    env = {**os.environ, "MUJOCO_GL": "nonsense"}
+    proc = subprocess.run([*EXE, "arm-pid"], capture_output=True, text=True, env=env, timeout=120)
+    assert_one_line_error(proc, "cannot load MuJoCo", "MUJOCO_GL")

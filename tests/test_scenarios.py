@@ -70,6 +70,7 @@ def test_same_seed_same_metrics_to_the_bit(tmp_path):
         assert ta[key].tobytes() == tb[key].tobytes(), key
 
 
+@pytest.mark.slow
 def test_parallel_sweep_equals_serial(tmp_path):
     sc = load("arm-gain-sweep", ["duration_s=3.0"])
     serial = dataclasses.replace(sc, params=dataclasses.replace(

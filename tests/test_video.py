@@ -5,11 +5,13 @@ import subprocess
 import imageio.v3 as iio
 import imageio_ffmpeg
 import numpy as np
+import pytest
 
 from dezniro import runner
 from dezniro.scenario import load
 
 
+@pytest.mark.slow
 def test_video_frames_show_the_arm_moving(tmp_path):
     sc = load("arm-pid", ["video.width=320", "video.height=240", "video.fps=10"])
     runner.execute(sc, tmp_path, video=True)

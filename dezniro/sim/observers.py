@@ -10,6 +10,7 @@ loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -47,7 +48,7 @@ class TrajectoryLogger:
         self.states = np.zeros((n_ticks, mujoco.mj_stateSize(model, STATE_SPEC)))
         self._rows = list(self.states)  # row views made once, not per tick
         self.n = 0
-        self._derived: dict[str, NDArray[np.float64]] | None = None
+        self._derived: dict[str, NDArray[Any]] | None = None
 
     def __call__(self, data: mujoco.MjData) -> None:
         mujoco.mj_getState(self._model, data, self._rows[self.n], STATE_SPEC)
@@ -72,7 +73,7 @@ class TrajectoryLogger:
     def qpos(self) -> NDArray[np.float64]:
         return self.field("qpos")
 
-    def _derive(self) -> dict[str, NDArray[np.float64]]:
+    def _derive(self) -> dict[str, NDArray[Any]]:
         if self._derived is not None:
             return self._derived
         model = self._model
@@ -117,10 +118,10 @@ class TrajectoryLogger:
         """World positions [m] of a logged body, shape (n, 3)."""
         return self._derive()["body_pos"][:, self.body_names.index(name)]
 
-    def arrays(self) -> dict[str, NDArray[np.float64]]:
+    def arrays(self) -> dict[str, NDArray[Any]]:
         """Everything recorded, keyed as in ``trajectory.npz``; quaternions are (w, x, y, z) like MuJoCo's."""
         derived = self._derive()
-        out: dict[str, NDArray[np.float64]] = {
+        out: dict[str, NDArray[Any]] = {
             key: self.field(key).copy() for key, _ in _FIELDS if key == "time" or self.field(key).shape[1]
         }
         out["ncon"] = derived["ncon"]

@@ -178,7 +178,7 @@ class ArmTargetsTask:
         goals = joint_goals(p.targets, q_home)
         segments = [Segment(g, p.targets.move_s, p.targets.hold_s) for g in goals]
         n_ticks = round(c.duration_s / c.control_dt_s)
-        t = np.arange(n_ticks + 1) * c.control_dt_s
+        t = np.arange(n_ticks + 1, dtype=np.float64) * c.control_dt_s
         q_ref, qd_ref, qdd_ref = piecewise_reference(q_home, segments, t)
         controller = JointTrajectoryController(
             q_ref, qd_ref, qdd_ref, p.controller.gains(), c.control_dt_s, p.controller.feedforward
