@@ -68,13 +68,14 @@ class CiConfig:
 
 @dataclass(frozen=True)
 class Common:
-    """The keys every scenario file has."""
+    """The keys every scenario file has. ``duration_s``, ``control_dt_s`` and ``[model]`` are required by
+    the tasks that simulate (a planning-only scenario has none)."""
 
     description: str
     task: str
-    duration_s: float = field(metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
-    control_dt_s: float = field(metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
-    model: ModelConfig
+    duration_s: float = field(default=0.0, metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
+    control_dt_s: float = field(default=0.0, metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
+    model: ModelConfig | None = None
     name: str = ""
     seed: int = field(default=0, metadata={"min": 0})
     video: VideoConfig = VideoConfig()
@@ -202,6 +203,15 @@ def load(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario:
                 f"valid: {', '.join(sorted(valid_metrics))}"
             )
     return scenario
+
+
+def require_simulation_keys(scenario: Scenario) -> None:
+    """For tasks that simulate: ``duration_s``, ``control_dt_s`` and ``[model]`` must be in the file."""
+    c = scenario.common
+    for key, present in (("duration_s", c.duration_s > 0), ("control_dt_s", c.control_dt_s > 0),
+                         ("model", c.model is not None)):
+        if not present:
+            raise ScenarioError(f"{scenario.source}: key '{key}': missing; task '{c.task}' simulates and needs it")
 
 
 def with_duration(scenario: Scenario, duration_s: float) -> Scenario:

@@ -126,3 +126,7 @@ def test_set_overrides_are_validated_like_the_file():
 
 def test_errors_are_dezniro_errors():
     assert issubclass(ScenarioError, DezniroError) and issubclass(UnreachableError, DezniroError)
+
+
+def test_simulating_task_needs_duration(tmp_path):
+    expect_error(write(tmp_path, replace(r"^duration_s = .*$", "")), "key 'duration_s'", "missing")

@@ -19,7 +19,7 @@ from dezniro.control.joint_trajectory import Feedforward, JointTrajectoryControl
 from dezniro.control.pid import PidGains
 from dezniro.control.trajectory import Segment, piecewise_reference
 from dezniro.errors import ScenarioError, UnreachableError
-from dezniro.scenario import Scenario
+from dezniro.scenario import Scenario, require_simulation_keys
 from dezniro.sim.episode import Episode, simulate
 from dezniro.sim.model import resolve
 from dezniro.sim.video import Marker
@@ -121,6 +121,7 @@ class ArmTargetsTask:
     def validate(self, scenario: Scenario) -> None:
         p: ArmTargetsParams = scenario.params
         src = scenario.source
+        require_simulation_keys(scenario)
         for i, xyz in enumerate(p.targets.xyz_m):
             try:
                 ARM.ik(xyz)

@@ -63,6 +63,10 @@ def build_model(scenario: Scenario) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
     from dezniro.sim.loop import substeps
     from dezniro.sim.model import build_spec, compile_spec
 
+    from dezniro.scenario import require_simulation_keys
+
+    require_simulation_keys(scenario)
+    assert scenario.common.model is not None
     try:
         spec = build_spec(scenario.common.model)
         model = compile_spec(spec)
