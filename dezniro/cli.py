@@ -111,9 +111,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(m, indent=2, sort_keys=True))
     else:
         verdict = "succeeded" if m["success"] else f"FAILED: {m.get('reason')}"
-        expected = "" if m["success"] == sc.common.expect.success else " (the lab expected the opposite)"
+        expected = "" if m["success"] == sc.common.expect.success else " (the scenario file expected the opposite)"
         if not m["success"] and not sc.common.expect.success:
-            expected = " (as the lab found)"
+            expected = " (as the scenario file expects)"
         print(f"{sc.name}: {verdict}{expected}")
         print(f"  results in {report.out_dir}/ ({report.wall_s:.2f} s wall)")
     return report.exit_code

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -73,3 +74,107 @@ def plot_sweep(
         fig.tight_layout()
         files.append(save(fig, out_dir / f"sweep_{name}.png"))
     return files
+
+
+def _show_map(ax: Any, grid: Any, cspace: Any | None = None) -> None:
+    """Free space white, C-space obstacles light grey, real obstacles black; world coordinates."""
+    x0, x1, y0, y1 = grid.extent_m
+    img = np.ones(grid.occupied.shape)
+    if cspace is not None:
+        img[cspace.occupied] = 0.75
+    img[grid.occupied] = 0.0
+    ax.imshow(img, origin="lower", extent=(x0, x1, y0, y1), cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+
+
+def plot_cspace(original: Any, width_m: float, out_dir: Path) -> str:
+    """The lab's Task A figure: the original map, and its dilations by the 16x16 square and the r = 8 px disc."""
+    from dezniro.plan.grid import Footprint, dilate, footprint_mask
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
+    _show_map(axes[0], original)
+    axes[0].set_title("original map")
+    kinds: tuple[Footprint, Footprint] = ("square", "disc")
+    for ax, kind in zip(axes[1:], kinds):
+        cspace = dilate(original, kind, width_m)
+        _show_map(ax, original, cspace)
+        mask = footprint_mask(kind, width_m, original.resolution_m)
+        ax.set_title(f"C-space, {kind} mask {mask.shape[0]}x{mask.shape[1]} px")
+        inset = ax.inset_axes((0.78, 0.78, 0.2, 0.2))
+        inset.imshow(mask, cmap="Greys", interpolation="nearest")
+        inset.set_xticks([])
+        inset.set_yticks([])
+    fig.tight_layout()
+    return save(fig, out_dir / "cspace.png")
+
+
+def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path) -> list[str]:
+    """The planner's figure: its samples, roadmap, trees or force field, the raw and the final path."""
+    from matplotlib.collections import LineCollection
+
+    from dezniro.plan.grid import dilate
+
+    files = [plot_cspace(original, params.robot.width_m, out_dir)]
+    margin = getattr(getattr(params, "drive", None), "safety_margin_m", 0.0)
+    cspace = dilate(original, params.robot.footprint, params.robot.width_m + 2 * margin)
+    fig, ax = plt.subplots(figsize=(8, 8))
+    _show_map(ax, original, cspace)
+    extra = plan.extra
+    if "roadmap" in extra:
+        rm = extra["roadmap"]
+        ax.add_collection(LineCollection(list(rm.nodes[rm.edges]), colors="tab:blue", linewidths=0.2, alpha=0.25))
+        smp = extra["samples"]
+        ax.plot(smp.rejected[:, 0], smp.rejected[:, 1], "x", color="tab:red", ms=2, alpha=0.5, label="rejected")
+        ax.plot(smp.accepted[:, 0], smp.accepted[:, 1], ".", color="tab:blue", ms=3, label="accepted")
+    if "trees" in extra:
+        for (pts, parent), colour in zip(extra["trees"], ("tab:blue", "tab:purple")):
+            has = parent >= 0
+            segs = np.stack([pts[has], pts[parent[has]]], axis=1)
+            ax.add_collection(LineCollection(list(segs), colors=colour, linewidths=0.8))
+    if "field" in extra:
+        fieldmap = extra["field"]
+        x0, x1, y0, y1 = original.extent_m
+        gx, gy = np.meshgrid(np.arange(x0 + 0.5, x1, 0.6), np.arange(y0 + 0.5, y1, 0.6))
+        pts = np.column_stack([gx.ravel(), gy.ravel()])
+        free = ~cspace.is_occupied(pts)
+        forces = np.array([fieldmap.force(q) for q in pts[free]])
+        unit = forces / np.maximum(np.linalg.norm(forces, axis=1, keepdims=True), 1e-12)
+        ax.quiver(pts[free, 0], pts[free, 1], unit[:, 0], unit[:, 1], color="tab:gray", scale=40, width=0.002)
+        traj = extra["trajectory"]
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:red", lw=1.5, label="descent")
+        ax.plot(traj[-1, 0], traj[-1, 1], "o", color="tab:red", ms=8, mfc="none")
+    raw = extra.get("raw_path")
+    if raw is not None and len(raw) and (len(raw) != len(plan.path) or not np.allclose(raw, plan.path)):
+        ax.plot(raw[:, 0], raw[:, 1], "-", color="tab:orange", lw=1.5, label="raw path")
+    if len(plan.path):
+        ax.plot(plan.path[:, 0], plan.path[:, 1], "-o", color="tab:green", lw=2.2, ms=3, label="path")
+    if params.planner.kind == "waypoints":
+        start, goal = np.array(params.query.start_m), np.array(params.query.goal_m)
+        for i, points in enumerate(params.waypoints.sets, start=1):
+            path = np.vstack([start, np.array(points).reshape(-1, 2), goal])
+            ax.plot(path[:, 0], path[:, 1], "--o", lw=1.3, ms=4, label=f"set {i}")
+    sx, sy = params.query.start_m
+    gx_, gy_ = params.query.goal_m
+    ax.plot(sx, sy, "s", color="black", ms=9, label="start")
+    ax.plot(gx_, gy_, "*", color="gold", mec="black", ms=15, label="goal")
+    length = plan.metrics.get("path_length_m")
+    title = f"{params.planner.kind}" + (f": {length:.2f} m" if length else ": no path")
+    ax.set_title(title)
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    files.append(save(fig, out_dir / "plan.png"))
+    return files
+
+
+def plot_drive(original: Any, path: NDArray[np.float64], driven: NDArray[np.float64], out_dir: Path) -> list[str]:
+    """The planned path against the base's driven track in MuJoCo."""
+    fig, ax = plt.subplots(figsize=(8, 8))
+    _show_map(ax, original)
+    ax.plot(path[:, 0], path[:, 1], "-o", color="tab:green", lw=2, ms=3, label="planned")
+    ax.plot(driven[:, 0], driven[:, 1], "-", color="tab:red", lw=1.2, label="driven (MuJoCo)")
+    ax.legend(loc="lower left")
+    ax.set_title("drive: planned path and driven track")
+    fig.tight_layout()
+    return [save(fig, out_dir / "drive.png")]

@@ -87,6 +87,8 @@ def execute(
         return Report(metrics, EXIT_INTERRUPTED, time.perf_counter() - start, out_dir)
     wall_s = time.perf_counter() - start
     success, reason = judge(scenario, result.metrics)
+    if reason is not None and result.hint:
+        reason = f"{reason} ({result.hint})"
     metrics = {**header, **result.metrics, "success": success}
     if reason is not None:
         metrics["reason"] = reason

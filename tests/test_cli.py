@@ -76,7 +76,7 @@ def test_failed_task_exits_1_with_reason(tmp_path):
     assert proc.returncode == 1
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["success"] is False and "max_target_error_m" in metrics["reason"]
-    assert "as the lab found" in proc.stdout
+    assert "as the scenario file expects" in proc.stdout
 
 
 def test_unknown_scenario_exits_2_listing_names():

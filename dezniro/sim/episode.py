@@ -25,6 +25,8 @@ class Episode:
     log_bodies: Sequence[str] = ()
     markers: MarkerFn | None = None
     extra_observers: list[loop.Observer] = field(default_factory=list)
+    # Named pairs of geom-id sets whose contacts the trajectory counts per tick, e.g. base vs walls.
+    watch_contacts: dict[str, tuple[Sequence[int], Sequence[int]]] = field(default_factory=dict)
 
 
 def simulate(
@@ -40,7 +42,7 @@ def simulate(
     Returns:
         The trajectory logger and the number of video frames written.
     """
-    logger = TrajectoryLogger(sites=episode.log_sites, bodies=episode.log_bodies)
+    logger = TrajectoryLogger(sites=episode.log_sites, bodies=episode.log_bodies, watch_contacts=episode.watch_contacts)
     observers: list[loop.Observer] = [logger, *episode.extra_observers]
     recorder = None
     if video_path is not None:

@@ -36,9 +36,15 @@ STATE_SPEC = int(sum(int(bit) for _, bit in _FIELDS))
 class TrajectoryLogger:
     """Records the full state at every control tick; derives site and body poses and contacts afterwards."""
 
-    def __init__(self, sites: Sequence[str] = (), bodies: Sequence[str] = ()) -> None:
+    def __init__(
+        self,
+        sites: Sequence[str] = (),
+        bodies: Sequence[str] = (),
+        watch_contacts: dict[str, tuple[Sequence[int], Sequence[int]]] | None = None,
+    ) -> None:
         self.site_names = tuple(sites)
         self.body_names = tuple(bodies)
+        self.watch_contacts = dict(watch_contacts or {})
         self.n = 0
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
@@ -87,6 +93,14 @@ class TrajectoryLogger:
         body_pos = np.zeros((n, model.nbody, 3)) if want_bodies else None
         body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
         ncon = np.zeros(n, dtype=np.int32)
+        watched = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
+        member = {}
+        for name, (group_a, group_b) in self.watch_contacts.items():
+            in_a = np.zeros(model.ngeom, dtype=bool)
+            in_b = np.zeros(model.ngeom, dtype=bool)
+            in_a[list(group_a)] = True
+            in_b[list(group_b)] = True
+            member[name] = (in_a, in_b)
         sx, sm, bx, bq = scratch.site_xpos, scratch.site_xmat, scratch.xpos, scratch.xquat
         set_state, states = mujoco.mj_setState, self._rows
         kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
@@ -101,13 +115,17 @@ class TrajectoryLogger:
                 body_pos[i] = bx  # type: ignore[index]
                 body_quat[i] = bq  # type: ignore[index]
             ncon[i] = scratch.ncon
+            if watched and scratch.ncon:
+                g1, g2 = scratch.contact.geom1, scratch.contact.geom2
+                for name, (in_a, in_b) in member.items():
+                    watched[name][i] = int(np.count_nonzero((in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])))
         empty3, empty4, empty9 = np.zeros((n, 0, 3)), np.zeros((n, 0, 4)), np.zeros((n, 0, 9))
         site_pos = site_pos[:, self._site_ids] if site_pos is not None else empty3
         site_mat = site_mat[:, self._site_ids] if site_mat is not None else empty9
         body_pos = body_pos[:, self._body_ids] if body_pos is not None else empty3
         body_quat = body_quat[:, self._body_ids] if body_quat is not None else empty4
         self._derived = {"site_pos": site_pos, "site_mat": site_mat, "body_pos": body_pos,
-                         "body_quat": body_quat, "ncon": ncon}
+                         "body_quat": body_quat, "ncon": ncon, **{f"contacts/{k}": v for k, v in watched.items()}}
         return self._derived
 
     def site_pos(self, name: str) -> NDArray[np.float64]:
@@ -125,6 +143,8 @@ class TrajectoryLogger:
             key: self.field(key).copy() for key, _ in _FIELDS if key == "time" or self.field(key).shape[1]
         }
         out["ncon"] = derived["ncon"]
+        for name in self.watch_contacts:
+            out[f"contacts/{name}"] = derived[f"contacts/{name}"]
         for k, name in enumerate(self.site_names):
             out[f"pos/{name}"] = derived["site_pos"][:, k]
             xyzw = Rotation.from_matrix(derived["site_mat"][:, k].reshape(-1, 3, 3)).as_quat(canonical=True)

@@ -49,6 +49,7 @@ class Marker:
     pos: tuple[float, float, float]  # [m]
     radius_m: float = 0.08
     rgba: tuple[float, float, float, float] = (0.1, 0.9, 0.2, 0.6)
+    to: tuple[float, float, float] | None = None  # set: a capsule from pos to here (a path segment)
 
 
 MarkerFn = Callable[[float], Sequence[Marker]]
@@ -76,14 +77,16 @@ def add_markers(scene: mujoco.MjvScene, markers: Sequence[Marker]) -> None:
     for marker in markers:
         if scene.ngeom >= scene.maxgeom:
             return
-        mujoco.mjv_initGeom(
-            scene.geoms[scene.ngeom],
-            type=mujoco.mjtGeom.mjGEOM_SPHERE,
-            size=np.array([marker.radius_m, 0.0, 0.0]),
-            pos=np.asarray(marker.pos, dtype=float),
-            mat=np.eye(3).flatten(),
-            rgba=np.asarray(marker.rgba, dtype=np.float32),
-        )
+        geom = scene.geoms[scene.ngeom]
+        rgba = np.asarray(marker.rgba, dtype=np.float32)
+        if marker.to is None:
+            mujoco.mjv_initGeom(geom, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=np.array([marker.radius_m, 0.0, 0.0]),
+                                pos=np.asarray(marker.pos, dtype=float), mat=np.eye(3).flatten(), rgba=rgba)
+        else:
+            mujoco.mjv_initGeom(geom, type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=np.zeros(3), pos=np.zeros(3),
+                                mat=np.eye(3).flatten(), rgba=rgba)
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, marker.radius_m,
+                                 np.asarray(marker.pos, dtype=float), np.asarray(marker.to, dtype=float))
         scene.ngeom += 1
 
 

@@ -34,6 +34,7 @@ class TaskResult:
     arrays: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     spec: mujoco.MjSpec | None = None
     files: list[str] = field(default_factory=list)
+    hint: str | None = None  # what went wrong and what to change, appended to the reason of a failed run
 
 
 class Task(Protocol):

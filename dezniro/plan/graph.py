@@ -1,0 +1,51 @@
+"""Dijkstra's shortest path, written as the planning lab teaches it.
+
+The graph is in compressed sparse row form (``indptr``, ``indices``, ``weights``), the layout scipy.sparse
+uses, so the tests can check this against ``scipy.sparse.csgraph.dijkstra`` on the very same graph.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def dijkstra(
+    indptr: NDArray[np.intp], indices: NDArray[np.intp], weights: NDArray[np.float64], source: int, target: int
+) -> tuple[float, list[int]]:
+    """Shortest path from ``source`` to ``target``: (cost, node list), or (inf, []) if unreachable.
+
+    The lab's algorithm: every node starts at infinite cost except the source; repeatedly settle the
+    unsettled node of least cost (a binary heap with lazy deletion) and relax its edges; stop when the
+    target is settled; walk the predecessors back.
+    """
+    n = len(indptr) - 1
+    ptr, nbr, w = indptr.tolist(), indices.tolist(), weights.tolist()  # plain lists: faster per element
+    cost = [math.inf] * n
+    prev = [-1] * n
+    done = [False] * n
+    cost[source] = 0.0
+    heap = [(0.0, source)]
+    while heap:
+        c, u = heapq.heappop(heap)
+        if done[u]:
+            continue
+        done[u] = True
+        if u == target:
+            break
+        for k in range(ptr[u], ptr[u + 1]):
+            v = nbr[k]
+            nc = c + w[k]
+            if nc < cost[v]:
+                cost[v] = nc
+                prev[v] = u
+                heapq.heappush(heap, (nc, v))
+    if not done[target]:
+        return math.inf, []
+    path = [target]
+    while path[-1] != source:
+        path.append(prev[path[-1]])
+    return cost[target], path[::-1]

@@ -1,0 +1,67 @@
+"""Paths as (n, 2) arrays of waypoints [m]: length, clearance, and shortcut smoothing."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from scipy.spatial import cKDTree
+
+from dezniro.plan.grid import OccupancyMap
+
+
+def path_length(path: NDArray[np.float64]) -> float:
+    """Σ of segment lengths [m]."""
+    path = np.asarray(path, dtype=float)
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+
+
+def densify(path: NDArray[np.float64], step_m: float) -> NDArray[np.float64]:
+    """Points along the path at most ``step_m`` apart (the waypoints included)."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step_m)))
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.concatenate(out)
+
+
+def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_radius_m: float) -> float:
+    """Smallest gap [m] between the robot's edge and an obstacle cell of the original map along the path.
+
+    Exact point-to-square distances to the nine nearest obstacle cells of every point of the densified
+    path, minus the robot radius. Negative means the robot would overlap an obstacle by that much: a pixel
+    C-space is exact only to about a pixel.
+    """
+    iy, ix = np.nonzero(original.occupied)
+    centres = original.cell_centres(ix, iy)
+    pts = densify(np.asarray(path, dtype=float), original.resolution_m / 4)
+    _, nearest = cKDTree(centres).query(pts, k=9)
+    gap = np.abs(centres[nearest] - pts[:, None, :]) - original.resolution_m / 2
+    dist = np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1)
+    return float(dist.min() - robot_radius_m)
+
+
+def shortcut(
+    cspace: OccupancyMap, path: NDArray[np.float64], resolution_m: float, densify_m: float | None = 0.25
+) -> NDArray[np.float64]:
+    """Greedy shortcut smoothing (string pulling): from each kept waypoint jump to the farthest one in sight.
+
+    The path is first densified to points ``densify_m`` apart, so shortcuts may start and end inside a long
+    segment and not only at its ends (PRM's and RRT's zigzags). Deterministic, never longer than the input
+    (triangle inequality), and every new segment is checked at ``resolution_m`` against the C-space.
+    """
+    path = np.asarray(path, dtype=float)
+    if densify_m is not None and len(path) > 2:
+        path = densify(path, densify_m)
+    if len(path) <= 2:
+        return path.copy()
+    keep = [0]
+    i = 0
+    while i < len(path) - 1:
+        # Test every later waypoint from i at once and take the farthest visible one.
+        later = np.arange(i + 1, len(path))
+        visible = cspace.segments_free(np.repeat(path[i : i + 1], len(later), axis=0), path[later], resolution_m)
+        j = int(later[np.flatnonzero(visible)[-1]]) if visible.any() else i + 1
+        keep.append(j)
+        i = j
+    return path[keep]

@@ -1,0 +1,262 @@
+"""The planning lab's maths against independent oracles: scipy's distance transform and csgraph, brute force,
+closed forms, and the lab's own numbers."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse
+from scipy import ndimage
+from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
+
+from dezniro.errors import ScenarioError
+from dezniro.paths import ASSETS_DIR
+from dezniro.plan import potential, prm, rrt
+from dezniro.plan.graph import dijkstra
+from dezniro.plan.grid import OccupancyMap, dilate, footprint_mask, load_map
+from dezniro.plan.paths import min_clearance_m, path_length, shortcut
+from dezniro.plan.reference import reference_length_m, reference_path
+from dezniro.sim.arena import merge_rectangles
+
+MAP = ASSETS_DIR / "maps" / "denir_map.png"
+RES = 0.0625
+START, GOAL = np.array([0.0, -6.0]), np.array([8.0, 8.0])
+SET_1 = [[0.0, -3.37], [2.72, -3.37], [2.72, 8.0]]
+SET_2 = [[1.2, -3.9], [7.4, -0.5]]
+
+
+@pytest.fixture(scope="module")
+def lab_map():
+    return load_map(MAP, RES, (-10.1, -10.1))
+
+
+@pytest.fixture(scope="module")
+def cspace(lab_map):
+    return dilate(lab_map, "disc", 1.0)
+
+
+def empty_map(n=160, walls=()):
+    occ = np.zeros((n, n), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    for ix0, ix1, iy0, iy1 in walls:
+        occ[iy0:iy1, ix0:ix1] = True
+    return OccupancyMap(occ, 0.1, (0.0, 0.0))
+
+
+def test_lab_map_scale_and_pixel_convention(lab_map):
+    assert lab_map.shape == (324, 324)
+    # 324 px x 0.0625 m = 20.25 m: the map spans -10.1 to +10.15 m (the lab's "20.2 m" rounds it).
+    assert lab_map.extent_m == pytest.approx((-10.1, 10.15, -10.1, 10.15))
+    # P_W = P_P * 0.0625 - 10.1 is a cell's lower-left corner; its centre is half a cell further.
+    ix, iy = lab_map.to_cell(np.array([[0.0, 0.0], [-10.1, -10.1], [-10.05, 10.0]]))
+    assert ix.tolist() == [161, 0, 0] and iy.tolist() == [161, 0, 321]
+    np.testing.assert_allclose(lab_map.cell_centres(np.array([161]), np.array([161])), [[-0.00625, -0.00625]])
+    # The image's top row is the north border (y = +10.1 m): occupied, like the rest of the border.
+    assert lab_map.occupied[-1].all() and lab_map.occupied[0].all() and lab_map.occupied[:, 0].all()
+
+
+def test_masks_are_the_labs():
+    square = footprint_mask("square", 1.0, RES)
+    disc = footprint_mask("disc", 1.0, RES)
+    assert square.shape == (16, 16) and square.all()
+    assert disc.shape == (17, 17) and disc[8, 0] and disc[8, 16] and not disc[0, 0]
+    assert disc.sum() == sum(1 for x in range(-8, 9) for y in range(-8, 9) if x * x + y * y <= 64)
+
+
+def test_disc_dilation_equals_distance_transform(lab_map):
+    dilated = dilate(lab_map, "disc", 1.0).occupied
+    within = ndimage.distance_transform_edt(~lab_map.occupied) <= 8.0
+    assert np.array_equal(dilated, within)
+
+
+def test_segments_free_equals_point_by_point(cspace):
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-10, 10, (400, 2))
+    b = a + rng.uniform(-4, 4, (400, 2))
+    fast = cspace.segments_free(a, b, RES, chunk_points=1000)
+    for p, q, ok in zip(a, b, fast):
+        n = math.ceil(np.linalg.norm(q - p) / RES) + 1
+        pts = p + (q - p) * (np.arange(n) / max(n - 1, 1))[:, None]
+        assert ok == (not cspace.is_occupied(pts).any())
+    assert 0 < fast.sum() < len(fast)
+
+
+def test_lab_waypoints_lengths_and_validity(lab_map):
+    for points, lab_length in ((SET_1, 22.0), (SET_2, 18.01)):
+        path = np.vstack([START, points, GOAL])
+        assert path_length(path) == pytest.approx(lab_length, abs=0.005)
+        for kind in ("square", "disc"):
+            assert dilate(lab_map, kind, 1.0).segments_free(path[:-1], path[1:], RES).all()
+
+
+def test_straight_line_is_blocked(cspace):
+    assert not cspace.segments_free(START[None], GOAL[None], RES)[0]
+
+
+def test_unreadable_map_and_bad_scale(tmp_path):
+    with pytest.raises(ScenarioError, match="no such file"):
+        load_map(tmp_path / "missing.png", RES, (0.0, 0.0))
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not a png")
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_map(bad, RES, (0.0, 0.0))
+    with pytest.raises(ScenarioError, match="must be > 0"):
+        load_map(MAP, 0.0, (0.0, 0.0))
+
+
+def test_any_png_with_a_stated_scale_loads(tmp_path):
+    import imageio.v3 as iio
+
+    img = np.full((50, 80), 255, dtype=np.uint8)
+    img[10:20, 30:40] = 0  # rows from the top
+    iio.imwrite(tmp_path / "m.png", img)
+    grid = load_map(tmp_path / "m.png", 0.1, (1.0, 2.0))
+    assert grid.shape == (50, 80)
+    assert grid.is_occupied(np.array([[1.0 + 3.55, 2.0 + (50 - 15) * 0.1]]))[0]
+    assert not grid.is_occupied(np.array([[1.5, 2.5]]))[0]
+
+
+def test_dijkstra_matches_csgraph_on_random_graphs():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        n = 60
+        dense = np.where(rng.random((n, n)) < 0.08, rng.uniform(0.1, 5.0, (n, n)), 0.0)
+        graph = scipy.sparse.csr_matrix(dense)
+        ref = csgraph_dijkstra(graph, indices=0)
+        for target in range(1, n):
+            cost, path = dijkstra(graph.indptr, graph.indices, graph.data, 0, target)
+            assert cost == pytest.approx(ref[target]) if np.isfinite(ref[target]) else cost == math.inf
+            if path:
+                assert path[0] == 0 and path[-1] == target
+                assert sum(dense[a, b] for a, b in zip(path, path[1:])) == pytest.approx(cost)
+
+
+def test_prm_roadmap_edges_query_and_csgraph(cspace):
+    samples = prm.sample_uniform(cspace, 800, np.random.default_rng(1))
+    assert not cspace.is_occupied(samples.accepted).any() and cspace.is_occupied(samples.rejected).all()
+    rm = prm.build_roadmap(cspace, samples.accepted, 1.0, 5.0, RES)
+    assert np.all((rm.lengths >= 1.0) & (rm.lengths <= 5.0))
+    assert cspace.segments_free(rm.nodes[rm.edges[:, 0]], rm.nodes[rm.edges[:, 1]], RES).all()
+    q = prm.query(rm, cspace, START, GOAL)
+    ref = csgraph_dijkstra(q.graph, directed=False, indices=len(q.nodes) - 2)[len(q.nodes) - 1]
+    assert q.cost_m == pytest.approx(ref)
+    assert np.array_equal(q.path[0], START) and np.array_equal(q.path[-1], GOAL)
+    assert cspace.segments_free(q.path[:-1], q.path[1:], RES).all()
+
+
+def test_roadmap_answers_several_queries_unchanged(cspace):
+    samples = prm.sample_uniform(cspace, 800, np.random.default_rng(1))
+    rm = prm.build_roadmap(cspace, samples.accepted, 1.0, 5.0, RES)
+    edges_before = rm.edges.copy()
+    a = prm.query(rm, cspace, START, GOAL)
+    b = prm.query(rm, cspace, np.array([-7.0, -8.0]), np.array([-6.0, 8.0]))  # through the narrow passage? no
+    assert len(a.path) and len(b.path)
+    assert np.array_equal(rm.edges, edges_before)
+
+
+def test_prm_is_seeded(cspace):
+    def once(seed):
+        s = prm.sample_uniform(cspace, 500, np.random.default_rng(seed))
+        rm = prm.build_roadmap(cspace, s.accepted, 1.0, 5.0, RES)
+        return rm, prm.query(rm, cspace, START, GOAL)
+
+    (r1, q1), (r2, q2), (r3, _) = once(5), once(5), once(6)
+    assert np.array_equal(r1.nodes, r2.nodes) and np.array_equal(r1.edges, r2.edges)
+    assert np.array_equal(q1.path, q2.path)
+    assert not np.array_equal(r1.nodes, r3.nodes)
+
+
+def test_gaussian_samples_hug_obstacles(cspace):
+    sigma = 0.5
+    g = prm.sample_gaussian(cspace, 3000, sigma, np.random.default_rng(2))
+    u = prm.sample_uniform(cspace, 3000, np.random.default_rng(2))
+    assert not cspace.is_occupied(g.accepted).any()
+    dist = ndimage.distance_transform_edt(~cspace.occupied) * RES
+    def depth(points):
+        ix, iy = cspace.to_cell(points)
+        return dist[iy, ix]
+    assert np.median(depth(g.accepted)) < 0.5 * np.median(depth(u.accepted))
+    assert depth(g.accepted).max() < 5 * sigma
+
+
+def test_rrt_connect_path_is_valid_and_seeded(cspace):
+    a = rrt.rrt_connect(cspace, START, GOAL, 1.0, 5000, RES, np.random.default_rng(4))
+    b = rrt.rrt_connect(cspace, START, GOAL, 1.0, 5000, RES, np.random.default_rng(4))
+    assert np.array_equal(a.path, b.path) and len(a.path)
+    assert np.array_equal(a.path[0], START) and np.array_equal(a.path[-1], GOAL)
+    assert cspace.segments_free(a.path[:-1], a.path[1:], RES).all()
+    assert np.all(np.linalg.norm(np.diff(a.path, axis=0), axis=1) <= 1.0 + 1e-9)
+
+
+def test_rrt_connect_reports_no_path_when_walled_off():
+    grid = empty_map(walls=[(70, 80, 0, 160)])  # a wall across the whole map
+    out = rrt.rrt_connect(grid, np.array([2.0, 8.0]), np.array([14.0, 8.0]), 1.0, 300, 0.1, np.random.default_rng(0))
+    assert len(out.path) == 0 and out.iterations == 300
+
+
+def test_shortcut_never_longer_and_stays_free(cspace):
+    out = rrt.rrt_connect(cspace, START, GOAL, 1.0, 5000, RES, np.random.default_rng(0))
+    smooth = shortcut(cspace, out.path, RES)
+    assert path_length(smooth) <= path_length(out.path) + 1e-9
+    assert cspace.segments_free(smooth[:-1], smooth[1:], RES).all()
+    assert np.array_equal(smooth[0], START) and np.array_equal(smooth[-1], GOAL)
+
+
+def test_reference_on_closed_forms():
+    open_map = empty_map()
+    a, b = np.array([2.0, 2.0]), np.array([13.0, 9.0])
+    assert reference_length_m(open_map, a, b, 0.1) == pytest.approx(np.linalg.norm(b - a), rel=1e-9)
+    # Over the end of a wall (x 7..8 m, up to y = 12 m): the shortest path runs over both corners.
+    walled = empty_map(walls=[(70, 80, 0, 120)])
+    s, g = np.array([3.0, 3.0]), np.array([13.0, 3.0])
+    analytic = np.linalg.norm([7.0 - 3.0, 12.0 - 3.0]) + 1.0 + np.linalg.norm([13.0 - 8.0, 12.0 - 3.0])
+    assert reference_length_m(walled, s, g, 0.1) == pytest.approx(analytic, rel=0.01)
+
+
+def test_reference_is_no_longer_than_any_planner(cspace):
+    ref = reference_length_m(cspace, START, GOAL, RES)
+    path = reference_path(cspace, START, GOAL, RES)
+    assert cspace.segments_free(path[:-1], path[1:], RES).all()
+    for points in (SET_1, SET_2):
+        assert ref < path_length(np.vstack([START, points, GOAL]))
+
+
+def test_min_clearance_oracle():
+    grid = empty_map()
+    path = np.array([[3.0, 8.0], [12.0, 8.0]])  # 8 m from the south border's top edge at y = 0.1
+    assert min_clearance_m(grid, path, 0.5) == pytest.approx(min(8.0 - 0.1, 3.0 - 0.1) - 0.5, abs=1e-9)
+
+
+def test_potential_field_goes_straight_on_an_empty_map():
+    grid = dilate(empty_map(), "disc", 1.0)
+    params = potential.FieldParams(1.0, 3.0, "linear", 0.05, 2000, 2.0, 0.2, 40, 0.1)
+    traj, outcome = potential.PotentialField(grid, np.array([12.0, 12.0]), params).descend(np.array([4.0, 4.0]))
+    assert outcome == "goal"
+    assert path_length(traj) == pytest.approx(np.hypot(8, 8), rel=0.02)
+
+
+def test_potential_field_stalls_in_a_cup_and_says_where():
+    # A cup open towards the start: the attraction pushes into it, the walls push back.
+    grid = dilate(empty_map(walls=[(90, 95, 40, 120), (60, 95, 115, 120), (60, 95, 40, 45)]), "disc", 1.0)
+    params = potential.FieldParams(1.0, 1.0, "linear", 0.05, 5000, 2.0, 0.2, 40, 0.1)
+    traj, outcome = potential.PotentialField(grid, np.array([14.0, 8.0]), params).descend(np.array([3.0, 8.0]))
+    assert outcome in ("stalled", "collision")
+    assert 6.0 < traj[-1][0] < 9.5 and 4.0 < traj[-1][1] < 12.0, "it ends inside the cup"
+    assert len(traj) < 5000
+
+
+def test_potential_field_step_limit_never_hangs():
+    grid = dilate(empty_map(), "disc", 1.0)
+    params = potential.FieldParams(1.0, 0.0, "quadratic", 0.01, 50, 2.0, 0.2, 40, 0.001)
+    traj, outcome = potential.PotentialField(grid, np.array([12.0, 12.0]), params).descend(np.array([4.0, 4.0]))
+    assert outcome == "step_limit" and len(traj) == 51
+
+
+def test_arena_rectangles_cover_the_map_exactly(lab_map):
+    rects = merge_rectangles(lab_map.occupied)
+    paint = np.zeros_like(lab_map.occupied, dtype=np.int32)
+    for r in rects:
+        paint[r.iy0 : r.iy1, r.ix0 : r.ix1] += 1
+    assert np.array_equal(paint > 0, lab_map.occupied) and paint.max() == 1
+    assert len(rects) < 40, "walls and blocks merge into few boxes"
