@@ -46,7 +46,10 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
 
+# OMPL is an optional benchmark dependency: if it cannot be installed, its rows are skipped.
 bench: $(STAMP)
+	@$(BIN)/pip install --quiet --disable-pip-version-check ompl==2.0.1 2>/dev/null \
+	  || echo "bench: OMPL not installable here; its rows are skipped"
 	$(BIN)/python scripts/bench.py --out bench/results.json
 
 clean:

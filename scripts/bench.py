@@ -12,9 +12,12 @@ Writes a JSON file and prints a Markdown table for the README.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,6 +34,7 @@ from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks.arm import ArmTargetsTask
 from dezniro.tasks.gain_sweep import row_scenario, simulate_rows
+from dezniro.tasks.plan import DriveTask, PlanTask
 
 REPEATS = 7
 
@@ -72,16 +76,21 @@ def bench_step_loop(name: str) -> dict[str, float]:
 
 
 def bench_realtime() -> dict[str, dict[str, float]]:
-    """Sim seconds per wall second of every scenario, headless."""
+    """Sim seconds per wall second of every scenario that simulates, headless (planning included for drive)."""
     out: dict[str, dict[str, float]] = {}
     jobs = os.cpu_count() or 1
     for name in scenario_files():
         sc = load(name)
+        if sc.common.task == "plan":
+            continue  # no physics
         walls = []
-        for _ in range(5):
+        for _ in range(5 if sc.common.task != "drive" else 3):
             t0 = time.perf_counter()
             if sc.common.task == "arm-targets":
                 ArmTargetsTask().measure(sc, None)
+                sim = sc.common.duration_s
+            elif sc.common.task == "drive":
+                DriveTask().measure(sc, None)
                 sim = sc.common.duration_s
             else:
                 rows = [row_scenario(sc, row) for row in sc.params.sweep.rows]
@@ -90,6 +99,33 @@ def bench_realtime() -> dict[str, dict[str, float]]:
             walls.append(time.perf_counter() - t0)
         wall = min(walls)  # best of 5: the run's own cost, least disturbed by the shared machine
         out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}
+    return out
+
+
+def bench_planning() -> dict[str, dict[str, float]]:
+    """Planning wall time on the lab's map: our PRM (2000 samples, max_dist 5 m) built and queried, our
+    RRT-Connect, and OMPL's PRM and RRTConnect on the same map, start and goal if OMPL is installed."""
+    out: dict[str, dict[str, float]] = {}
+    for name in ("plan-prm", "plan-prm-gaussian", "plan-rrt-connect"):
+        sc = load(name)
+        task = PlanTask()
+        times, lengths = [], []
+        for seed in range(5):
+            sc_seed = dataclasses.replace(sc, common=dataclasses.replace(sc.common, seed=seed))
+            plan, _, _ = task.plan(sc_seed)
+            times.append(float(plan.metrics["planning_wall_s"]))  # type: ignore[arg-type]
+            lengths.append(float(plan.metrics["path_length_m"] or float("nan")))  # type: ignore[arg-type]
+        out[name] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths)}
+    script = Path(__file__).with_name("ompl_bench.py")
+    try:
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, check=False)
+        ompl = json.loads(proc.stdout.strip().splitlines()[-1]) if proc.returncode == 0 else None
+    except (subprocess.TimeoutExpired, json.JSONDecodeError, IndexError):
+        ompl = None
+    for name, result in (ompl or {}).items():
+        out[f"ompl-{name}"] = result
+    if ompl is None:
+        out["ompl"] = {"note": "OMPL not installed (pip install ompl): its rows are skipped"}  # type: ignore[dict-item]
     return out
 
 
@@ -141,6 +177,7 @@ def main() -> int:
                    f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
         "step_loop_arm_pid": bench_step_loop("arm-pid"),
         "realtime": bench_realtime(),
+        "planning": bench_planning(),
         "video_arm_pid": bench_video(),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -154,8 +191,16 @@ def main() -> int:
     print(f"| video, {v['settings']} (ms/frame) | {v['recorder_ms_per_frame']:.1f} | bare render "
           f"{v['bare_ms_per_frame']:.1f} | {v['ratio']:.2f}x | ≤ 1.15x |")
     for name, r in results["realtime"].items():
+        target = "none set" if name.startswith("drive") else "≥ 200x"
         print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
-              f"{r['realtime_factor']:.0f}x | ≥ 200x |")
+              f"{r['realtime_factor']:.0f}x | {target} |")
+    print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] |")
+    print("|---|---|---|")
+    for name, r in results["planning"].items():
+        if "solve_s" in r:
+            print(f"| {name} | {r['solve_s']:.4f} | {r['length_m']:.2f} |")
+        else:
+            print(f"| {name} | {r.get('note')} | |")
     return 0
 
 

@@ -374,36 +374,30 @@ class DriveTask(PlanTask):
         episode = Episode(spec, model, data, controller, log_sites=("base",), markers=lambda t: markers)
         return episode, walls
 
-    def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
+    def measure(
+        self, scenario: Scenario, ctx: RunContext | None
+    ) -> tuple[Plan, OccupancyMap, Episode | None, dict[str, NDArray[Any]]]:
+        """Plan, then drive (``ctx`` None: headless, nothing written); the metrics go into the plan's."""
         p: DriveParams = scenario.params
         c = scenario.common
-        plan, original, cspace = self.plan(scenario)
-        metrics = plan.metrics
-        files: list[str] = []
-        from dezniro.plots import plot_plan
-
-        files += plot_plan(p, original, plan, ctx.out_dir)
+        plan, original, _ = self.plan(scenario)
         if not len(plan.path):
-            metrics.update({"reached_goal": False, "goal_error_m": None, "time_to_goal_s": None,
-                            "base_obstacle_contacts": None, "duration_s": 0.0, "driven_length_m": None})
-            return TaskResult(metrics=metrics, files=files, hint=f"{plan.failure}: {plan.hint}")
-        write_path_csv(ctx.out_dir / "path.csv", plan.path)
-        files.append("path.csv")
+            plan.metrics.update({"reached_goal": False, "goal_error_m": None, "time_to_goal_s": None,
+                                 "base_obstacle_contacts": None, "duration_s": 0.0, "driven_length_m": None})
+            return plan, original, None, {}
         episode, walls = self.episode(scenario, plan.path, original)
         model = episode.model
-        base_geoms = [g for g in range(model.ngeom)
-                      if model.body_rootid[model.geom_bodyid[g]] == resolve(model, mujoco.mjtObj.mjOBJ_BODY, "base")]
+        base = resolve(model, mujoco.mjtObj.mjOBJ_BODY, "base")
+        base_geoms = [g for g in range(model.ngeom) if model.body_rootid[model.geom_bodyid[g]] == base]
         wall_geoms = [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, w) for w in walls]
         episode.watch_contacts = {"base_obstacle": (base_geoms, wall_geoms)}
-        video = c.video if ctx.video else None
-        log, _ = simulate(episode, c.duration_s, c.control_dt_s,
-                          ctx.out_dir / "video.mp4" if ctx.video else None, video, ctx.progress)
+        video_path = ctx.out_dir / "video.mp4" if ctx is not None and ctx.video else None
+        log, _ = simulate(episode, c.duration_s, c.control_dt_s, video_path, c.video, ctx.progress if ctx else None)
         arrays = log.arrays()
         pos = arrays["pos/base"][:, :2]
-        goal = np.array(p.query.goal_m)
-        dist = np.linalg.norm(pos - goal, axis=1)
+        dist = np.linalg.norm(pos - np.array(p.query.goal_m), axis=1)
         inside = np.flatnonzero(dist <= p.drive.goal_tolerance_m)
-        metrics.update({
+        plan.metrics.update({
             "reached_goal": bool(inside.size),
             "goal_error_m": float(dist[-1]),
             "time_to_goal_s": round(float(arrays["time"][inside[0]]), 9) if inside.size else None,
@@ -412,7 +406,16 @@ class DriveTask(PlanTask):
             "driven_length_m": float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()),
         })
         arrays["target/path"] = plan.path
-        from dezniro.plots import plot_drive
+        return plan, original, episode, arrays
 
-        files += plot_drive(original, plan.path, pos, ctx.out_dir)
-        return TaskResult(metrics=metrics, arrays=arrays, spec=episode.spec, files=files)
+    def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
+        from dezniro.plots import plot_drive, plot_plan
+
+        plan, original, episode, arrays = self.measure(scenario, ctx)
+        files = plot_plan(scenario.params, original, plan, ctx.out_dir)
+        if episode is None:
+            return TaskResult(metrics=plan.metrics, files=files, hint=f"{plan.failure}: {plan.hint}")
+        write_path_csv(ctx.out_dir / "path.csv", plan.path)
+        files.append("path.csv")
+        files += plot_drive(original, plan.path, arrays["pos/base"][:, :2], ctx.out_dir)
+        return TaskResult(metrics=plan.metrics, arrays=arrays, spec=episode.spec, files=files)
