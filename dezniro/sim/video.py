@@ -114,9 +114,9 @@ class VideoRecorder:
             quality=self.config.quality,
             macro_block_size=2,
             ffmpeg_log_level="error",
-            # veryfast: x264 shares this CPU with Mesa's software renderer; the default preset's extra
-            # compression costs render time on a 2-core machine (measured in `make bench`).
-            output_params=["-preset", "veryfast"],
+            # One x264 thread: Mesa's software renderer already uses every core, and a multi-threaded
+            # encoder competing with it costs more render time than it saves (measured in `make bench`).
+            output_params=["-threads", "1"],
         )
         self._writer.send(None)
         self._frame = np.empty((self.config.height, self.config.width, 3), dtype=np.uint8)
