@@ -115,6 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not m["success"] and not sc.common.expect.success:
             expected = " (as the scenario file expects)"
         print(f"{sc.name}: {verdict}{expected}")
+        if report.summary:
+            print(f"  {report.summary}")
         print(f"  results in {report.out_dir}/ ({report.wall_s:.2f} s wall)")
     return report.exit_code
 

@@ -32,6 +32,7 @@ class Report:
     exit_code: int
     wall_s: float
     out_dir: Path
+    summary: str | None = None
 
 
 def default_out_dir(name: str, now: datetime | None = None) -> Path:
@@ -110,4 +111,4 @@ def execute(
             "expected_success": scenario.common.expect.success,
         },
     )
-    return Report(metrics, EXIT_SUCCESS if success else EXIT_TASK_FAILED, wall_s, out_dir)
+    return Report(metrics, EXIT_SUCCESS if success else EXIT_TASK_FAILED, wall_s, out_dir, result.summary)

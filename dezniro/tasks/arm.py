@@ -258,4 +258,12 @@ class ArmTargetsTask:
         from dezniro.plots import plot_arm_run
 
         result.files += plot_arm_run(result.arrays, JOINTS, ctx.out_dir)
+        m = result.metrics
+        worst = m["max_target_error_m"]
+        result.summary = (
+            f"worst held error {float(worst) * 100:.2f} cm over {len(p.targets.xyz_m)} targets"  # type: ignore[arg-type]
+            if worst is not None else "a target was not measured"
+        ) + f", RMS tracking error {float(m['rms_tracking_error_m']) * 1000:.1f} mm"  # type: ignore[arg-type]
+        if "tracking_error_ratio" in m:
+            result.summary += f" ({float(m['tracking_error_ratio']):.3f} x {p.compare.scenario})"  # type: ignore[arg-type]
         return result

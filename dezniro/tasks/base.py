@@ -35,6 +35,7 @@ class TaskResult:
     spec: mujoco.MjSpec | None = None
     files: list[str] = field(default_factory=list)
     hint: str | None = None  # what went wrong and what to change, appended to the reason of a failed run
+    summary: str | None = None  # one line the CLI prints: the result a person looks for first
 
 
 class Task(Protocol):

@@ -161,7 +161,8 @@ class GainSweepTask:
             "target/xyz": np.array(sweep.step_xyz_m),
             "gains": np.array([[r.kp, r.ki, r.kd] for r in sweep.rows]),
         }
-        return TaskResult(metrics=metrics, arrays=arrays_out, spec=spec, files=files)
+        summary = f"{len(sweep.rows)} rows measured, {settled_rows} settled on every joint: see gain_sweep.md"
+        return TaskResult(metrics=metrics, arrays=arrays_out, spec=spec, files=files, summary=summary)
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:

@@ -239,6 +239,15 @@ def run_planner(p: PlanParams, cspace: OccupancyMap, seed: int) -> Plan:
     return Plan(out.path, metrics, extra=extra)
 
 
+def plan_summary(m: Metrics) -> str:
+    """One line: the path against the optimum, the planning time, the clearance."""
+    if not m.get("path_found"):
+        return f"no path (planned for {float(m['planning_wall_s']):.3f} s)"  # type: ignore[arg-type]
+    return (f"path {float(m['path_length_m']):.2f} m = {float(m['length_ratio']):.3f} x optimal "  # type: ignore[arg-type]
+            f"({float(m['optimal_length_m']):.2f} m), planned in {float(m['planning_wall_s']):.3f} s, "  # type: ignore[arg-type]
+            f"min clearance {float(m['min_clearance_m']):+.3f} m")  # type: ignore[arg-type]
+
+
 def write_path_csv(path_file: Path, path: NDArray[np.float64]) -> None:
     """``x_m,y_m`` per row, start to goal."""
     lines = ["x_m,y_m"] + [f"{x:.6f},{y:.6f}" for x, y in path]
@@ -321,7 +330,7 @@ class PlanTask:
 
         files += plot_plan(scenario.params, original, plan, ctx.out_dir)
         reason_hint = f"{plan.failure}: {plan.hint}" if plan.failure else None
-        return TaskResult(metrics=plan.metrics, files=files, hint=reason_hint)
+        return TaskResult(metrics=plan.metrics, files=files, hint=reason_hint, summary=plan_summary(plan.metrics))
 
 
 class DriveTask(PlanTask):
@@ -414,8 +423,12 @@ class DriveTask(PlanTask):
         plan, original, episode, arrays = self.measure(scenario, ctx)
         files = plot_plan(scenario.params, original, plan, ctx.out_dir)
         if episode is None:
-            return TaskResult(metrics=plan.metrics, files=files, hint=f"{plan.failure}: {plan.hint}")
+            return TaskResult(metrics=plan.metrics, files=files, hint=f"{plan.failure}: {plan.hint}",
+                              summary=plan_summary(plan.metrics))
         write_path_csv(ctx.out_dir / "path.csv", plan.path)
         files.append("path.csv")
         files += plot_drive(original, plan.path, arrays["pos/base"][:, :2], ctx.out_dir)
-        return TaskResult(metrics=plan.metrics, arrays=arrays, spec=episode.spec, files=files)
+        m = plan.metrics
+        drove = (f"; drove it: goal reached at {m['time_to_goal_s']} s, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
+                 f"{m['base_obstacle_contacts']} base-obstacle contacts")
+        return TaskResult(metrics=m, arrays=arrays, spec=episode.spec, files=files, summary=plan_summary(m) + drove)
