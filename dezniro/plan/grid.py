@@ -146,8 +146,3 @@ def dilate(grid: OccupancyMap, kind: Footprint, width_m: float) -> OccupancyMap:
     mask = footprint_mask(kind, width_m, grid.resolution_m)
     grown = ndimage.binary_dilation(grid.occupied, structure=mask)
     return OccupancyMap(occupied=np.asarray(grown), resolution_m=grid.resolution_m, origin_m=grid.origin_m)
-
-
-def clearance_m(grid: OccupancyMap) -> NDArray[np.float64]:
-    """Distance [m] from every free cell centre to the nearest occupied cell centre (0 on obstacles)."""
-    return np.asarray(ndimage.distance_transform_edt(~grid.occupied)) * grid.resolution_m
