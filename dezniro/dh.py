@@ -78,3 +78,17 @@ def frames(table: Sequence[DHRow], q: Sequence[float]) -> list[NDArray[np.float6
         t = t @ dh_matrix(d, theta, row.a, row.alpha)
         out.append(t)
     return out
+
+
+def dh_matrix_standard(theta: float, d: float, a: float, alpha: float) -> NDArray[np.float64]:
+    """The 4x4 transform of one *standard* DH row (Baxter's convention): Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
