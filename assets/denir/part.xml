@@ -12,22 +12,23 @@
     <default class="denir_arm">
       <joint type="hinge" axis="0 0 1" armature="0.05" damping="0.5" actuatorgravcomp="true"/>
       <!-- Joint position servos; gravity is compensated by the actuators (gravcomp), within forcerange. -->
-      <position kp="400" kv="40" inheritrange="1" forcerange="-50 50"/>
+      <position kp="2000" kv="100" inheritrange="1" forcerange="-50 50"/>
       <default class="wrist">
         <joint armature="0.02" damping="0.2"/>
-        <position kp="120" kv="8" inheritrange="1" forcerange="-15 15"/>
+        <position kp="500" kv="20" inheritrange="1" forcerange="-15 15"/>
       </default>
       <default class="visual">
         <geom group="2" contype="0" conaffinity="0" density="0" material="arm"/>
       </default>
       <default class="collision">
-        <geom group="3" density="0" contype="2" conaffinity="1"/>
+        <!-- contype 2 / conaffinity 3: arms touch each other, the table, the torso and the brick -->
+        <geom group="3" density="0" contype="2" conaffinity="3"/>
       </default>
       <default class="finger">
         <joint type="slide" axis="0 1 0" range="0 0.045" armature="0.01" damping="5" actuatorgravcomp="true"/>
         <position kp="600" kv="30" ctrlrange="0 0.045" forcerange="-40 40"/>
         <default class="pad">
-          <geom type="box" size="0.012 0.006 0.03" density="0" group="3" contype="2" conaffinity="1"
+          <geom type="box" size="0.012 0.006 0.03" density="0" group="3" contype="2" conaffinity="3"
             friction="1.5 0.02 0.001" condim="4" solref="0.004 1" solimp="0.95 0.99 0.001" priority="1"/>
         </default>
       </default>

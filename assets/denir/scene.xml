@@ -70,16 +70,16 @@
       <site name="circle_green" pos="0 -0.5 0.02" size="0.005"/>
     </body>
 
-    <!-- the brick: 0.25 m tall (lab sheet), 6 x 9 cm, 0.5 kg; starts upright on the blue circle -->
+    <!-- the brick: 0.25 m tall (lab sheet), 9 cm along x, 6 cm along y (the side a gripper closes on), 0.5 kg -->
     <body name="brick" pos="0.75 0.5 0.9">
       <freejoint name="brick"/>
-      <inertial pos="0 0 0" mass="0.5" diaginertia="0.002942 0.002754 0.000488"/>
-      <geom name="brick" type="box" size="0.03 0.045 0.125" material="brick" contype="1" conaffinity="3"
+      <inertial pos="0 0 0" mass="0.5" diaginertia="0.002754 0.002942 0.000488"/>
+      <geom name="brick" type="box" size="0.045 0.03 0.125" material="brick" contype="1" conaffinity="3"
         friction="1.0 0.01 0.001" condim="4"/>
       <site name="brick" size="0.005"/>
     </body>
 
-    <camera name="overview" pos="2.1 -1.5 1.75" xyaxes="0.55 0.835 0 -0.35 0.23 0.91"/>
+    <camera name="overview" pos="2.3 -1.6 1.9" xyaxes="0.654 0.756 0 -0.248 0.215 0.945"/>
     <camera name="front" pos="2.2 0 1.3" xyaxes="0 1 0 -0.2 0 0.98"/>
     <camera name="top_down" pos="0.7 0 3.0" xyaxes="0 1 0 -1 0 0"/>
   </worldbody>

@@ -1,0 +1,86 @@
+"""Solve an arm's joint angles for a TCP pose with mink (differential IK iterated to convergence).
+
+Tasks: the TCP frame (position and orientation) and a light posture task towards the arm's current
+configuration; limits: joint ranges and collision avoidance between the two arms and between each arm and
+the table. Only the chosen arm's joints move (the other arm and the brick are frozen). A pose that the arm
+cannot reach within tolerance raises UnreachablePose with the residuals, instead of moving somewhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import mink
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.errors import DezniroError
+from dezniro.interact.euler import rotation_from_rpy
+from dezniro.interact.scene import ARMS, joint_dof_indices, subtree_geoms
+
+POSITION_TOLERANCE_M = 1e-4  # 0.1 mm: the servos, not the solver, should set the placing error
+ORIENTATION_TOLERANCE_RAD = math.radians(0.1)
+MAX_ITERATIONS = 600
+IK_DT_S = 0.05  # mink's integration step per iteration (a solver step, not simulated time)
+
+
+class UnreachablePose(DezniroError):
+    """The arm cannot reach the pose; the message gives the position and orientation residual."""
+
+
+class ArmIk:
+    """IK for both arms of one model; ``solve`` works on its own Configuration, never the simulation's data."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.configuration = mink.Configuration(model)
+        table = [model.geom("table_top").id]
+        arm_geoms = {side: subtree_geoms(model, f"{side}/s0") for side in ARMS}
+        self._limits: list[mink.Limit] = [
+            mink.ConfigurationLimit(model),
+            mink.CollisionAvoidanceLimit(
+                model,
+                geom_pairs=[(arm_geoms["left"], arm_geoms["right"]), (arm_geoms["left"], table),
+                            (arm_geoms["right"], table)],
+                minimum_distance_from_collisions=0.02,
+                collision_detection_distance=0.1,
+            ),
+        ]
+        self._dofs = {side: joint_dof_indices(model, side) for side in ARMS}
+
+    def solve(
+        self, q: NDArray[np.float64], side: str, xyz: Sequence[float], rpy: Sequence[float]
+    ) -> NDArray[np.float64]:
+        """The full qpos with ``side``'s joints moved so its TCP reaches ``xyz`` [m] at ``rpy`` [rad].
+
+        Raises:
+            UnreachablePose: the residual stays above 0.1 mm or 0.1° after the iterations.
+        """
+        model = self.model
+        cfg = self.configuration
+        cfg.update(q.copy())
+        target = mink.SE3.from_rotation_and_translation(
+            mink.SO3.from_matrix(rotation_from_rpy(*rpy)), np.asarray(xyz, dtype=float)
+        )
+        tcp = mink.FrameTask(f"{side}/tcp", "site", position_cost=1.0, orientation_cost=0.5)
+        tcp.set_target(target)
+        posture = mink.PostureTask(model, cost=1e-3)
+        posture.set_target(q.copy())
+        frozen = [d for other, dofs in self._dofs.items() if other != side for d in dofs]
+        frozen += [d for d in range(model.nv) if d not in self._dofs[side] and d not in frozen]
+        constraints = [mink.DofFreezingTask(model, dof_indices=frozen)]
+        for _ in range(MAX_ITERATIONS):
+            vel = mink.solve_ik(cfg, [tcp, posture], IK_DT_S, "daqp", damping=1e-3, limits=self._limits,
+                                constraints=constraints)
+            cfg.integrate_inplace(vel, IK_DT_S)
+            err = tcp.compute_error(cfg)
+            if np.linalg.norm(err[:3]) < POSITION_TOLERANCE_M and np.linalg.norm(err[3:]) < ORIENTATION_TOLERANCE_RAD:
+                return cfg.q.copy()
+        err = tcp.compute_error(cfg)
+        raise UnreachablePose(
+            f"{side} arm cannot reach xyz = [{', '.join(f'{v:g}' for v in xyz)}] m with rpy = "
+            f"[{', '.join(f'{v:g}' for v in rpy)}] rad: residual {np.linalg.norm(err[:3]) * 100:.1f} cm and "
+            f"{math.degrees(float(np.linalg.norm(err[3:]))):.1f}° after {MAX_ITERATIONS} iterations"
+        )

@@ -1,0 +1,227 @@
+"""A student's step list turned into joint-space timelines, and the controller that plays them.
+
+Each step belongs to one arm: a TCP pose (``xyz_m`` and ``rpy``) reached in ``move_s``, a gripper command
+held for ``wait_s``, or a plain wait. A move follows a straight line in Cartesian space (orientation slerped
+along it) with a minimum-jerk timing: mink solves the arm's joints every ``WAYPOINT_M`` along the line, each
+from the previous solution, so the whole path (not only its end) respects the joint limits and the
+collision constraints, and the brick goes down vertically onto the table. Steps run one after another; a
+step with ``with_previous = true`` starts together with the step before it, so both arms can move at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from scipy.spatial.transform import Rotation, Slerp
+
+from dezniro.interact.euler import rotation_from_rpy
+from dezniro.interact.ik import ArmIk
+from dezniro.interact.scene import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
+
+Vec3 = tuple[float, float, float]
+FINGER_OPEN_M = 0.045  # each finger's travel: a 10 cm opening
+FINGER_CLOSED_M = 0.0  # the servo aims shut; the brick stops it and the force limit sets the squeeze
+WAYPOINT_M = 0.01  # IK waypoint spacing along a straight move
+WAYPOINT_RAD = math.radians(3.0)  # and along a rotation
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    """One step of the sequence, exactly as a student would write it."""
+
+    arm: Literal["left", "right"]
+    xyz_m: Vec3 | None = None
+    rpy: Vec3 | None = None  # roll, pitch, yaw [rad] (the lab's code order)
+    gripper: Literal["open", "close"] | None = None
+    move_s: float = field(default=2.0, metadata={"gt": 0.0, "unit": "s"})
+    wait_s: float = field(default=0.0, metadata={"min": 0.0, "unit": "s"})
+    with_previous: bool = False
+    label: str = ""
+
+    def check(self) -> tuple[str, str] | None:
+        """A step has a pose (xyz_m and rpy together), a gripper command or a wait, and only one kind."""
+        has_pose = self.xyz_m is not None or self.rpy is not None
+        if has_pose and (self.xyz_m is None or self.rpy is None):
+            missing = "rpy" if self.rpy is None else "xyz_m"
+            return missing, f"a pose needs both xyz_m and rpy; {missing} is missing"
+        if has_pose and self.gripper is not None:
+            return "gripper", "a step is a pose or a gripper command, not both: split it in two"
+        if not has_pose and self.gripper is None and self.wait_s <= 0:
+            return "arm", "the step has nothing to do: give xyz_m and rpy, a gripper command, or wait_s > 0"
+        return None
+
+    @property
+    def duration_s(self) -> float:
+        """How long the step lasts [s]."""
+        return self.move_s if self.xyz_m is not None else self.wait_s
+
+
+@dataclass(frozen=True)
+class Move:
+    """A move from t0 to t1 [s] through joint waypoints ``q[k]`` at path parameters ``s[k]`` in [0, 1]."""
+
+    t0: float
+    t1: float
+    s: NDArray[np.float64]
+    q: NDArray[np.float64]  # (k, 7)
+
+    def at(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Joint position, velocity and acceleration at time t (minimum-jerk in the path parameter)."""
+        T = self.t1 - self.t0
+        tau = min(1.0, max(0.0, (t - self.t0) / T))
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+        dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
+        k = min(int(np.searchsorted(self.s, s, side="right")) - 1, len(self.s) - 2)
+        k = max(k, 0)
+        span = self.s[k + 1] - self.s[k]
+        slope = (self.q[k + 1] - self.q[k]) / span
+        q = self.q[k] + slope * (s - self.s[k])
+        return q, slope * ds, slope * dds
+
+
+@dataclass
+class Timeline:
+    """One arm's moves and gripper commands (t, finger target)."""
+
+    moves: list[Move] = field(default_factory=list)
+    gripper: list[tuple[float, float]] = field(default_factory=list)
+
+
+def straight_move(
+    ik: ArmIk, q_full: NDArray[np.float64], side: str, idx: list[int], tcp_from: tuple[NDArray[np.float64], NDArray[np.float64]],
+    xyz: Vec3, rpy: Vec3,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Joint waypoints along the straight line (and slerp) from the TCP pose ``tcp_from`` to (xyz, rpy)."""
+    p0, r0 = tcp_from
+    p1, r1 = np.asarray(xyz, dtype=float), rotation_from_rpy(*rpy)
+    angle = float(np.linalg.norm((Rotation.from_matrix(r0).inv() * Rotation.from_matrix(r1)).as_rotvec()))
+    n = max(1, math.ceil(max(np.linalg.norm(p1 - p0) / WAYPOINT_M, angle / WAYPOINT_RAD)))
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([r0, r1])))
+    s = np.linspace(0.0, 1.0, n + 1)
+    q = q_full.copy()
+    waypoints = [q[idx].copy()]
+    from dezniro.interact.euler import rpy_from_rotation
+
+    for si in s[1:]:
+        point = p0 + (p1 - p0) * si
+        q = ik.solve(q, side, point, rpy_from_rotation(slerp([si]).as_matrix()[0]))
+        waypoints.append(q[idx].copy())
+    return s, np.array(waypoints)
+
+
+def plan_sequence(
+    model: mujoco.MjModel, q_start: NDArray[np.float64], steps: tuple[StepConfig, ...]
+) -> tuple[dict[str, Timeline], float, list[tuple[float, float]]]:
+    """Solve every pose with IK and lay the steps out in time.
+
+    Returns:
+        Each arm's timeline, the sequence's end time [s], and each step's (start, end) time.
+
+    Raises:
+        UnreachablePose: a step's pose cannot be reached (the message names the step).
+    """
+    from dezniro.interact.ik import UnreachablePose
+
+    ik = ArmIk(model)
+    q = q_start.copy()
+    idx = {side: joint_qpos_indices(model, side) for side in ARMS}
+    goal = {side: q[idx[side]].copy() for side in ARMS}
+    scratch = mujoco.MjData(model)
+
+    def tcp_pose(q_full: NDArray[np.float64], side: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        scratch.qpos[:] = q_full
+        mujoco.mj_kinematics(model, scratch)
+        site = scratch.site(f"{side}/tcp")
+        return site.xpos.copy(), site.xmat.reshape(3, 3).copy()
+
+    timelines = {side: Timeline() for side in ARMS}
+    for side in ARMS:
+        timelines[side].gripper.append((0.0, FINGER_OPEN_M))
+    t_prev_start, t_end = 0.0, 0.0
+    windows = []
+    for i, step in enumerate(steps):
+        start = t_prev_start if step.with_previous else t_end
+        end = start + step.duration_s
+        if step.xyz_m is not None and step.rpy is not None:
+            for side in ARMS:
+                q[idx[side]] = goal[side]
+            try:
+                ik.solve(q, step.arm, step.xyz_m, step.rpy)  # the end pose first: a clear error if unreachable
+                s, waypoints = straight_move(ik, q, step.arm, idx[step.arm], tcp_pose(q, step.arm), step.xyz_m,
+                                             step.rpy)
+            except UnreachablePose as err:
+                label = f" ({step.label})" if step.label else ""
+                raise UnreachablePose(f"step {i + 1}{label}: {err}") from err
+            timelines[step.arm].moves.append(Move(start, end, s, waypoints))
+            goal[step.arm] = waypoints[-1].copy()
+        if step.gripper is not None:
+            timelines[step.arm].gripper.append((start, FINGER_OPEN_M if step.gripper == "open" else FINGER_CLOSED_M))
+        windows.append((start, end))
+        t_prev_start = start
+        t_end = max(t_end, end)
+    return timelines, t_end, windows
+
+
+class SequenceController:
+    """Plays both arms' timelines: min-jerk joint references to the position servos, gripper targets.
+
+    A MuJoCo position servo applies kp (ctrl − q) − kv q̇: its damping acts against the joint's velocity, so
+    following a moving reference it lags by (kv / kp) q̇, and accelerating the arm costs a further M q̈ / kp.
+    Commanding ctrl = q_ref + (kv q̇_ref + [M(q) q̈_ref]_arm) / kp turns it into the tracking law
+    kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref (gains from the model, M from MjData, read only).
+    """
+
+    def __init__(self, timelines: dict[str, Timeline], q_home: dict[str, NDArray[np.float64]]) -> None:
+        self.timelines = timelines
+        self.q_home = q_home
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._out = np.zeros(model.nu)
+        self._arm_act = {side: [model.actuator(f"{side}/{n}").id for n in ARM_JOINTS] for side in ARMS}
+        self._finger_act = {side: [model.actuator(f"{side}/{n}").id for n in FINGERS] for side in ARMS}
+        # position actuator: gainprm[0] = kp, biasprm = (0, -kp, -kv)
+        self._kp = {side: np.array([model.actuator_gainprm[a][0] for a in self._arm_act[side]]) for side in ARMS}
+        self._kv = {side: np.array([-model.actuator_biasprm[a][2] for a in self._arm_act[side]]) for side in ARMS}
+        self._dofs = {side: [int(model.jnt_dofadr[model.actuator_trnid[a][0]]) for a in self._arm_act[side]]
+                      for side in ARMS}
+        self._model = model
+        self._qacc = np.zeros(model.nv)
+        self._tau = np.zeros(model.nv)
+
+    def reference(
+        self, side: str, t: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The arm's joint reference, velocity and acceleration at time t [rad, rad/s, rad/s²]."""
+        n = len(self.q_home[side])
+        q, qd, qdd = self.q_home[side], np.zeros(n), np.zeros(n)
+        for move in self.timelines[side].moves:
+            if t < move.t0:
+                break
+            q, qd, qdd = move.at(t)
+        return q, qd, qdd
+
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        t = data.time
+        out = self._out
+        refs = {side: self.reference(side, t) for side in ARMS}
+        self._qacc[:] = 0.0
+        for side in ARMS:
+            self._qacc[self._dofs[side]] = refs[side][2]
+        mujoco.mj_mulM(self._model, data, self._tau, self._qacc)
+        for side in ARMS:
+            q, qd, _ = refs[side]
+            lead = (self._kv[side] * qd + self._tau[self._dofs[side]]) / self._kp[side]
+            out[self._arm_act[side]] = q + lead
+            target = FINGER_OPEN_M
+            for t_cmd, value in self.timelines[side].gripper:
+                if t_cmd <= t + 1e-9:
+                    target = value
+            out[self._finger_act[side]] = target
+        return out
