@@ -32,9 +32,9 @@ $(STAMP): requirements.lock pyproject.toml
 
 venv: $(STAMP)
 
-# The headline scenario, with its video: until the dual-arm lab lands it is the arm's arm-pid.
+# The headline scenario, with its video: the brick passed between DE NIRO's hands.
 demo: $(STAMP)
-	$(BIN)/run-scenario arm-pid --out runs/demo --force
+	$(BIN)/run-scenario brick-pass --out runs/demo --force
 	@echo "video: runs/demo/video.mp4"
 
 # Every test, slow ones included (CI runs exactly this). pytest exit code 5 means no test ran: a failure here.

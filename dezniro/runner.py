@@ -56,6 +56,8 @@ def prepare_out_dir(out_dir: Path, force: bool) -> Path:
 
 def judge(scenario: Scenario, metrics: Metrics) -> tuple[bool, str | None]:
     """Check the scenario's success criteria; the reason lists every failed one."""
+    if metrics.get("unreachable"):
+        return False, "a step's pose is unreachable"
     failures = [f for c in scenario.common.success if (f := c.failure(metrics.get(c.metric))) is not None]
     return (not failures, "; ".join(failures) if failures else None)
 

@@ -22,21 +22,31 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import dezniro  # noqa: F401  (chooses the GL backend before mujoco loads)
 import mujoco
 import numpy as np
 
 from dezniro.io import write_json_atomic
+from dezniro.runner import execute
+from dezniro.sim.episode import simulate
 from dezniro.scenario import load, scenario_files
 from dezniro.sim import loop
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks.arm import ArmTargetsTask
 from dezniro.tasks.gain_sweep import row_scenario, simulate_rows
+from dezniro.tasks.manipulate import ManipulateTask
 from dezniro.tasks.plan import DriveTask, PlanTask
 
 REPEATS = 7
+
+
+def _episode(sc):  # type: ignore[no-untyped-def]
+    if sc.common.task == "manipulate":
+        return ManipulateTask().episode(sc)[0]
+    return ArmTargetsTask().episode(sc)[0]
 
 
 def bench_step_loop(name: str) -> dict[str, float]:
@@ -46,11 +56,10 @@ def bench_step_loop(name: str) -> dict[str, float]:
     very same trajectory (the same contacts, the same solver work); the final states are checked equal.
     """
     sc = load(name)
-    task = ArmTargetsTask()
     n_ticks = round(sc.common.duration_s / sc.common.control_dt_s)
     ours, raw = [], []
-    for _ in range(REPEATS):
-        episode, _ = task.episode(sc)
+    for _ in range(REPEATS if sc.common.task != "manipulate" else 3):
+        episode = _episode(sc)
         logger = TrajectoryLogger(sites=episode.log_sites)
         t0 = time.perf_counter()
         loop.run(episode.model, episode.data, episode.controller, [logger], sc.common.duration_s,
@@ -59,7 +68,7 @@ def bench_step_loop(name: str) -> dict[str, float]:
         final = episode.data.qpos.copy()
         controls = list(logger.field("ctrl")[:n_ticks].copy())
 
-        episode, _ = task.episode(sc)
+        episode = _episode(sc)
         m, d = episode.model, episode.data
         n_sub = loop.substeps(m, sc.common.control_dt_s)
         step, ctrl = mujoco.mj_step, d.ctrl
@@ -84,13 +93,17 @@ def bench_realtime() -> dict[str, dict[str, float]]:
         if sc.common.task == "plan":
             continue  # no physics
         walls = []
-        for _ in range(5 if sc.common.task != "drive" else 3):
+        for _ in range(5 if sc.common.task not in ("drive", "manipulate") else 3):
             t0 = time.perf_counter()
             if sc.common.task == "arm-targets":
                 ArmTargetsTask().measure(sc, None)
                 sim = sc.common.duration_s
             elif sc.common.task == "drive":
                 DriveTask().measure(sc, None)
+                sim = sc.common.duration_s
+            elif sc.common.task == "manipulate":
+                episode = ManipulateTask().episode(sc)[0]
+                simulate(episode, sc.common.duration_s, sc.common.control_dt_s)
                 sim = sc.common.duration_s
             else:
                 rows = [row_scenario(sc, row) for row in sc.params.sweep.rows]
@@ -129,13 +142,26 @@ def bench_planning() -> dict[str, dict[str, float]]:
     return out
 
 
-def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, float]:
+def bench_robustness(name: str = "brick-pass", seeds: int = 20) -> dict[str, Any]:
+    """Success rate over seeds 1..N, each perturbing the brick's start pose (±1 cm, ±5° yaw)."""
+    failures = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(1, seeds + 1):
+            out = Path(tmp) / str(seed)
+            out.mkdir()
+            report = execute(load(name, [f"seed={seed}"]), out, video=False)
+            if not report.metrics["success"]:
+                failures.append({"seed": seed, "reason": report.metrics.get("reason")})
+    return {"scenario": name, "seeds": seeds, "succeeded": seeds - len(failures), "failures": failures}
+
+
+def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, Any]:
     """Recorder cost per frame against bare update_scene + render at the same settings and states."""
     sc = load(name)
-    episode, _ = ArmTargetsTask().episode(sc)
+    episode = _episode(sc)
     m, d = episode.model, episode.data
     rng = np.random.default_rng(0)
-    states = rng.uniform(-2, 2, (frames, m.nq))
+    states = np.tile(d.qpos, (frames, 1)) + rng.uniform(-0.3, 0.3, (frames, m.nq))
     renderer = make_renderer(m, sc.common.video)
     cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, sc.common.video.camera)
     bare, ours = [], []
@@ -176,22 +202,31 @@ def main() -> int:
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
                    f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
         "step_loop_arm_pid": bench_step_loop("arm-pid"),
+        "step_loop_brick_pass": bench_step_loop("brick-pass"),
         "realtime": bench_realtime(),
+        "robustness_brick_pass": bench_robustness(),
         "planning": bench_planning(),
         "video_arm_pid": bench_video(),
+        "video_brick_pass": bench_video("brick-pass"),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, results)
     s, v = results["step_loop_arm_pid"], results["video_arm_pid"]
+    s2, v2, rb = results["step_loop_brick_pass"], results["video_brick_pass"], results["robustness_brick_pass"]
     print(f"machine: {results['machine']}\n")
     print("| measure | ours | reference | ratio | target |")
     print("|---|---|---|---|---|")
     print(f"| step loop, arm-pid headless (µs/tick) | {s['ours_us_per_tick']:.2f} | raw mj_step "
           f"{s['raw_mj_step_us_per_tick']:.2f} | {s['ratio_vs_mj_step']:.2f}x | ≤ 1.5x |")
-    print(f"| video, {v['settings']} (ms/frame) | {v['recorder_ms_per_frame']:.1f} | bare render "
+    print(f"| step loop, brick-pass headless (µs/tick) | {s2['ours_us_per_tick']:.2f} | raw mj_step "
+          f"{s2['raw_mj_step_us_per_tick']:.2f} | {s2['ratio_vs_mj_step']:.2f}x | ≤ 3x |")
+    print(f"| video, arm-pid, {v['settings']} (ms/frame) | {v['recorder_ms_per_frame']:.1f} | bare render "
           f"{v['bare_ms_per_frame']:.1f} | {v['ratio']:.2f}x | ≤ 1.15x |")
+    print(f"| video, brick-pass, {v2['settings']} (ms/frame) | {v2['recorder_ms_per_frame']:.1f} | bare render "
+          f"{v2['bare_ms_per_frame']:.1f} | {v2['ratio']:.2f}x | |")
+    print(f"| brick-pass robustness (perturbed start) | {rb['succeeded']} / {rb['seeds']} seeds | | | ≥ 19 / 20 |")
     for name, r in results["realtime"].items():
-        target = "none set" if name.startswith("drive") else "≥ 200x"
+        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x"}.get(name, "≥ 200x")
         print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
               f"{r['realtime_factor']:.0f}x | {target} |")
     print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] |")

@@ -90,7 +90,7 @@ class ManipulateTask:
 
     def metric_names(self, scenario: Scenario) -> set[str]:
         names = {
-            "brick_target_error_m", "brick_tilt_deg", "brick_final_z_m", "lifts", "landings", "drops",
+            "brick_target_error_m", "brick_tilt_deg", "brick_upside_down", "brick_final_z_m", "lifts", "landings", "drops",
             "unsupported_s", "brick_touched_floor", "arm_arm_contacts", "arm_table_contacts",
             "duration_s", "sequence_s", "both_held_s", "left_touches_after_handover", "right_holds_at_end",
             "unreachable",
@@ -133,6 +133,8 @@ class ManipulateTask:
         try:
             episode, t_end, info = self.episode(scenario)
         except UnreachablePose as err:
+            # The scenario fails before anything moves: reporting a pose the arm cannot take, rather than
+            # driving it somewhere else.
             metrics: Metrics = {"unreachable": True}
             return TaskResult(metrics=metrics, hint=str(err), summary=f"unreachable pose: {err}")
         video_path = ctx.out_dir / "video.mp4" if ctx.video else None
@@ -194,11 +196,13 @@ class ManipulateTask:
         quat = arrays["quat/brick"][-1]
         w, x, y, z = quat
         up = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(up[2])))))
+        # Upright: the brick's long axis vertical, whichever end is down (the pass turns it end over end).
+        tilt = math.degrees(math.acos(min(1.0, abs(float(up[2])))))
         both = held["left"] & held["right"]
         metrics: Metrics = {
             "brick_target_error_m": float(np.linalg.norm(pos[-1, :2] - np.array(CIRCLES_XY_M[p.goal.circle]))),
             "brick_tilt_deg": tilt,
+            "brick_upside_down": bool(up[2] < 0),
             "brick_final_z_m": float(pos[-1, 2]),
             "lifts": lifts,
             "landings": landings,
