@@ -105,3 +105,26 @@ def test_lab_seed_perturbation_is_within_the_stated_range():
         assert abs(pose.x_m - 0.75) <= 0.01 and abs(pose.y_m - 0.5) <= 0.01
         assert abs(math.degrees(pose.yaw_rad)) <= 5.0
     assert brick_pose(p, 0).yaw_rad == 0.0
+
+
+def test_assembled_world_steps_under_random_control_without_warnings():
+    import mujoco
+    import numpy as np
+
+    from dezniro.interact.scene import BrickPose, build_spec, home_qpos
+
+    model = build_spec(BrickPose(0.75, 0.5)).compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = home_qpos(model)
+    rng = np.random.default_rng(0)
+    lo, hi = model.actuator_ctrlrange.T
+    for _ in range(int(1.0 / model.opt.timestep)):
+        data.ctrl[:] = rng.uniform(lo, hi)
+        mujoco.mj_step(model, data)
+    n = int(mujoco.mjtWarning.mjNWARNING)
+    assert [data.warning[i].number for i in range(n)] == [0] * n
+    assert np.isfinite(data.qpos).all()
+    # Two arms from one description: the same joints under both prefixes.
+    names = [model.joint(i).name for i in range(model.njnt)]
+    for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"):
+        assert f"left/{j}" in names and f"right/{j}" in names

@@ -102,7 +102,7 @@ def straight_move(
     p0, r0 = tcp_from
     p1, r1 = np.asarray(xyz, dtype=float), rotation_from_rpy(*rpy)
     angle = float(np.linalg.norm((Rotation.from_matrix(r0).inv() * Rotation.from_matrix(r1)).as_rotvec()))
-    n = max(1, math.ceil(max(np.linalg.norm(p1 - p0) / WAYPOINT_M, angle / WAYPOINT_RAD)))
+    n = max(1, math.ceil(max(float(np.linalg.norm(p1 - p0)) / WAYPOINT_M, angle / WAYPOINT_RAD)))
     slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([r0, r1])))
     s = np.linspace(0.0, 1.0, n + 1)
     q = q_full.copy()
@@ -207,7 +207,7 @@ class SequenceController:
             q, qd, qdd = move.at(t)
         return q, qd, qdd
 
-    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+    def __call__(self, data: mujoco.MjData) -> list[float]:
         t = data.time
         out = self._out
         refs = {side: self.reference(side, t) for side in ARMS}
@@ -224,4 +224,4 @@ class SequenceController:
                 if t_cmd <= t + 1e-9:
                     target = value
             out[self._finger_act[side]] = target
-        return out
+        return out.tolist()

@@ -9,6 +9,7 @@ arm-arm and arm-table contacts, where the brick ends and how upright it is.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
@@ -113,7 +114,7 @@ class ManipulateTask:
         controller = SequenceController(timelines, q_home)
         brick = [model.geom("brick").id]
         arms = {side: subtree_geoms(model, f"{side}/s0") for side in ARMS}
-        watch = {
+        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
             "left_pad_left": ([model.geom("left/pad_left").id], brick),
             "left_pad_right": ([model.geom("left/pad_right").id], brick),
             "right_pad_left": ([model.geom("right/pad_left").id], brick),
