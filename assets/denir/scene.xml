@@ -79,7 +79,7 @@
       <site name="brick" size="0.005"/>
     </body>
 
-    <camera name="overview" pos="2.3 -1.6 1.9" xyaxes="0.654 0.756 0 -0.248 0.215 0.945"/>
+    <camera name="overview" pos="1.75 -1.15 1.55" xyaxes="0.707 0.707 0 -0.227 0.227 0.947" fovy="55"/>
     <camera name="front" pos="2.2 0 1.3" xyaxes="0 1 0 -0.2 0 0.98"/>
     <camera name="top_down" pos="0.7 0 3.0" xyaxes="0 1 0 -1 0 0"/>
   </worldbody>
