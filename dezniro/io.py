@@ -40,6 +40,15 @@ def write_text_atomic(path: Path, text: str) -> None:
     _atomic(path, write)
 
 
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write bytes atomically."""
+
+    def write(f: IO[bytes]) -> None:
+        f.write(data)
+
+    _atomic(path, write)
+
+
 def write_json_atomic(path: Path, obj: Mapping[str, Any]) -> None:
     """Write JSON atomically (sorted keys, so identical runs give identical bytes)."""
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")

@@ -11,9 +11,10 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
 
 from dezniro.errors import OutputError, SimulationDiverged
-from dezniro.io import write_json_atomic, write_npz_atomic, write_text_atomic
+from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
 from dezniro.scenario import Scenario
 from dezniro.tasks import TASKS
 from dezniro.tasks.base import Metrics, RunContext
@@ -52,6 +53,14 @@ def prepare_out_dir(out_dir: Path, force: bool) -> Path:
     except OSError as err:
         raise OutputError(f"cannot create output folder {out_dir}: {err}") from err
     return out_dir
+
+
+def compiled_model_bytes(spec: mujoco.MjSpec) -> bytes:
+    """The compiled model as MuJoCo's binary MJB: every number exact, unlike the XML writer's rounding."""
+    model = spec.compile()
+    buffer = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return buffer.tobytes()
 
 
 def judge(scenario: Scenario, metrics: Metrics) -> tuple[bool, str | None]:
@@ -100,6 +109,7 @@ def execute(
         write_npz_atomic(out_dir / "trajectory.npz", result.arrays)
     if result.spec is not None:
         write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
+        write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
     sim_s = scenario.common.duration_s
     write_json_atomic(
         out_dir / "run.json",

@@ -128,3 +128,23 @@ def test_assembled_world_steps_under_random_control_without_warnings():
     names = [model.joint(i).name for i in range(model.njnt)]
     for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"):
         assert f"left/{j}" in names and f"right/{j}" in names
+
+
+def test_saved_model_replays_the_run_bit_for_bit(tmp_path):
+    """scene.mjb is the model that ran: replaying the logged controls from the logged state (qpos, qvel and
+    the solver's warm start) reproduces the trajectory exactly, contacts and all."""
+    import mujoco
+    import numpy as np
+
+    runner.execute(load("brick-pass", ["duration_s=6.0"]), tmp_path, video=False)
+    model = mujoco.MjModel.from_binary_path(str(tmp_path / "scene.mjb"))
+    data = mujoco.MjData(model)
+    traj = np.load(tmp_path / "trajectory.npz")
+    data.qpos[:], data.qvel[:] = traj["qpos"][0], traj["qvel"][0]
+    data.qacc_warmstart[:] = traj["qacc_warmstart"][0]
+    for k in range(len(traj["time"]) - 1):
+        assert np.array_equal(data.qpos, traj["qpos"][k]), k
+        data.ctrl[:] = traj["ctrl"][k]
+        mujoco.mj_step(model, data, 5)
+    # The XML is for reading: MjSpec's writer rounds numbers, so a replay in it stays close, not exact.
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "scene.xml")).nq == model.nq

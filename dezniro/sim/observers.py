@@ -1,7 +1,7 @@
 """The trajectory logger: the observer that records every control tick (the video recorder is in video.py).
 
-Per tick it copies MuJoCo's state vector (time, qpos, qvel, act, ctrl, mocap poses) with one
-``mj_getState`` call, the cheapest complete record there is. World poses of sites and bodies and the
+Per tick it copies MuJoCo's state vector (time, qpos, qvel, act, the solver's warm start, ctrl, mocap
+poses) with one ``mj_getState`` call, the cheapest complete record there is. World poses of sites and bodies and the
 contact count are position-dependent, so ``arrays()`` recomputes them after the run by setting each logged
 state on a scratch ``MjData`` and calling ``mj_kinematics`` and ``mj_collision``: the same computation the
 loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the loop.
@@ -26,6 +26,7 @@ _FIELDS = (
     ("qpos", _T.mjSTATE_QPOS),
     ("qvel", _T.mjSTATE_QVEL),
     ("act", _T.mjSTATE_ACT),
+    ("qacc_warmstart", _T.mjSTATE_WARMSTART),  # the constraint solver's warm start: needed for exact replay
     ("ctrl", _T.mjSTATE_CTRL),
     ("mocap_pos", _T.mjSTATE_MOCAP_POS),
     ("mocap_quat", _T.mjSTATE_MOCAP_QUAT),
