@@ -2,7 +2,6 @@
 closed forms, and the lab's own numbers."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest

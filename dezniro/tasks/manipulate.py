@@ -146,12 +146,10 @@ class ManipulateTask:
         metrics["unreachable"] = False
         forces = self._peak_torques(episode.model, log)
         metrics.update(forces)
-        goal_xy = CIRCLES_XY_M[p.goal.circle]
         summary = (f"brick ends {float(metrics['brick_target_error_m']) * 100:.1f} cm from {p.goal.circle}, "  # type: ignore[arg-type]
                    f"tilted {float(metrics['brick_tilt_deg']):.1f}°; lifts {metrics['lifts']}, "  # type: ignore[arg-type]
                    f"landings {metrics['landings']}; arm contacts {metrics['arm_arm_contacts']} arm-arm, "
                    f"{metrics['arm_table_contacts']} arm-table")
-        del goal_xy
         return TaskResult(metrics=metrics, arrays=arrays, spec=episode.spec, summary=summary)
 
     @staticmethod

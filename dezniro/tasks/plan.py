@@ -8,7 +8,6 @@ its length against a near-optimal reference on the same C-space and writes ``pat
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +26,7 @@ from dezniro.plan.grid import Footprint, OccupancyMap, dilate, load_map
 from dezniro.plan.paths import min_clearance_m, path_length, shortcut
 from dezniro.plan.reference import reference_length_m
 from dezniro.scenario import Scenario, require_simulation_keys
-from dezniro.sim.arena import ARENA_PREFIX, add_arena
+from dezniro.sim.arena import add_arena
 from dezniro.sim.episode import Episode, simulate
 from dezniro.sim.model import compile_spec, resolve
 from dezniro.sim.video import Marker
