@@ -18,8 +18,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.interact.ik import UnreachablePose
-from dezniro.interact.scene import ARMS, CIRCLES_XY_M, BrickPose, build_spec, home_qpos, joint_qpos_indices, \
-    subtree_geoms
+from dezniro.interact.scene import (
+    ARMS,
+    CIRCLES_XY_M,
+    BrickPose,
+    build_spec,
+    home_qpos,
+    joint_qpos_indices,
+    subtree_geoms,
+)
 from dezniro.interact.sequence import SequenceController, StepConfig, plan_sequence
 from dezniro.scenario import Scenario, require_simulation_keys
 from dezniro.sim.episode import Episode, simulate
@@ -43,11 +50,10 @@ class BrickConfig:
 
 @dataclass(frozen=True)
 class GoalConfig:
-    """Where the brick must end, and how many times it is meant to be put down on the table on the way."""
+    """Where the brick must end, and how many times it is meant to be put down on the table (the metric `landings` must equal it)."""
 
     circle: Literal["blue", "red", "green"]
     placements: int = field(default=1, metadata={"min": 1})
-    handover: bool = False  # brick-pass: both grippers hold it at once, then only the right one
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,7 @@ class ManipulateTask:
         names |= {f"peak_torque_{side}_{j}_Nm" for side in ARMS for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")}
         return names
 
-    def episode(self, scenario: Scenario) -> tuple[Episode, float, dict[str, Any]]:
+    def episode(self, scenario: Scenario) -> tuple[Episode, float]:
         """Build the world, solve the sequence, and wire the contact probes."""
         p: ManipulateParams = scenario.params
         spec = build_spec(brick_pose(p, scenario.common.seed))
@@ -110,7 +116,6 @@ class ManipulateTask:
         idx = {side: joint_qpos_indices(model, side) for side in ARMS}
         q_home = {side: data.qpos[idx[side]].copy() for side in ARMS}
         timelines, t_end, _ = plan_sequence(model, data.qpos.copy(), p.steps)
-        data.ctrl[:] = 0.0
         controller = SequenceController(timelines, q_home)
         brick = [model.geom("brick").id]
         arms = {side: subtree_geoms(model, f"{side}/s0") for side in ARMS}
@@ -126,13 +131,13 @@ class ManipulateTask:
         }
         episode = Episode(spec, model, data, controller, log_sites=("brick", "left/tcp", "right/tcp"),
                           log_bodies=("brick",), watch_contacts=watch)
-        return episode, t_end, {"idx": idx}
+        return episode, t_end
 
     def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
         c = scenario.common
         p: ManipulateParams = scenario.params
         try:
-            episode, t_end, info = self.episode(scenario)
+            episode, t_end = self.episode(scenario)
         except UnreachablePose as err:
             # The scenario fails before anything moves: reporting a pose the arm cannot take, rather than
             # driving it somewhere else.
