@@ -56,6 +56,7 @@ class JointTrajectoryController:
         self._qvel = data.qvel
         self._bias = data.qfrc_bias
         self._mulm_out = np.zeros(model.nv)
+        self._ff = np.zeros(model.nv)
 
     def __call__(self, data: mujoco.MjData) -> list[float]:
         k = int(data.time * self._inv_dt + 0.5)
@@ -66,5 +67,5 @@ class JointTrajectoryController:
             tau_ff = self._bias.tolist()
         elif self.feedforward == "computed-torque":
             mujoco.mj_mulM(self._model, data, self._mulm_out, self._qdd_ref[k])
-            tau_ff = (self._mulm_out + self._bias).tolist()
+            tau_ff = np.add(self._mulm_out, self._bias, out=self._ff).tolist()
         return self.pid(self._qpos.tolist(), self._qvel.tolist(), self._q_ref[k], self._qd_ref[k], tau_ff)

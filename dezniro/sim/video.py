@@ -114,9 +114,10 @@ class VideoRecorder:
             quality=self.config.quality,
             macro_block_size=2,
             ffmpeg_log_level="error",
-            # One x264 thread: Mesa's software renderer already uses every core, and a multi-threaded
-            # encoder competing with it costs more render time than it saves (measured in `make bench`).
-            output_params=["-threads", "1"],
+            # One x264 thread on its fastest preset: Mesa's software renderer already uses every core, and
+            # an encoder competing with it costs render time (measured in `make bench`: the default preset
+            # made a frame 1.2-1.35x a bare render, this 1.14-1.19x; the files are ~5x larger, ~60 kB/s).
+            output_params=["-preset", "ultrafast", "-threads", "1"],
         )
         self._writer.send(None)
         self._frame = np.empty((self.config.height, self.config.width, 3), dtype=np.uint8)
