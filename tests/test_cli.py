@@ -124,8 +124,11 @@ def test_diverged_simulation_is_a_failed_run(tmp_path, monkeypatch):
 def test_ctrl_c_leaves_no_half_written_video(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # A shell without job control starts background jobs with SIGINT ignored, and Python then never raises
+    # KeyboardInterrupt; give the child the default handler a terminal's foreground process has.
     proc = subprocess.Popen([*EXE, "arm-pid", "--out", str(out)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not list(out.glob(".video.partial.mp4")) and time.monotonic() < deadline:
         time.sleep(0.05)
