@@ -65,16 +65,3 @@ def joint_qpos_indices(model: mujoco.MjModel, side: str) -> list[int]:
 def joint_dof_indices(model: mujoco.MjModel, side: str) -> list[int]:
     """dof addresses of one arm's seven joints."""
     return [int(model.jnt_dofadr[model.joint(f"{side}/{n}").id]) for n in ARM_JOINTS]
-
-
-def subtree_geoms(model: mujoco.MjModel, body: str) -> list[int]:
-    """Every collision geom (contype or conaffinity set) in a body's subtree."""
-    root = model.body(body).id
-    out = []
-    for g in range(model.ngeom):
-        b = int(model.geom_bodyid[g])
-        while b != 0 and b != root:
-            b = int(model.body_parentid[b])
-        if b == root and (model.geom_contype[g] or model.geom_conaffinity[g]):
-            out.append(g)
-    return out

@@ -17,7 +17,6 @@ from typing import Literal
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-
 from scipy.spatial.transform import Rotation, Slerp
 
 from dezniro.interact.euler import rotation_from_rpy

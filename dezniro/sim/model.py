@@ -97,3 +97,16 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as err:
         raise ModelError(f"the model does not compile: {err}") from err
+
+
+def subtree_geoms(model: mujoco.MjModel, body: str) -> list[int]:
+    """Every collision geom (contype or conaffinity set) of a body and its descendants."""
+    root = resolve(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    out = []
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        while b != 0 and b != root:
+            b = int(model.body_parentid[b])
+        if b == root and (model.geom_contype[g] or model.geom_conaffinity[g]):
+            out.append(g)
+    return out

@@ -62,10 +62,9 @@ def build_model(scenario: Scenario) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
     Errors name the scenario file and the key to change.
     """
     from dezniro.errors import ModelError, ScenarioError
+    from dezniro.scenario import require_simulation_keys
     from dezniro.sim.loop import substeps
     from dezniro.sim.model import build_spec, compile_spec
-
-    from dezniro.scenario import require_simulation_keys
 
     require_simulation_keys(scenario)
     assert scenario.common.model is not None

@@ -25,12 +25,11 @@ from dezniro.interact.scene import (
     build_spec,
     home_qpos,
     joint_qpos_indices,
-    subtree_geoms,
 )
 from dezniro.interact.sequence import SequenceController, StepConfig, plan_sequence
 from dezniro.scenario import Scenario, require_simulation_keys
 from dezniro.sim.episode import Episode, simulate
-from dezniro.sim.model import compile_spec
+from dezniro.sim.model import compile_spec, subtree_geoms
 from dezniro.tasks.base import Metrics, RunContext, TaskResult
 
 Vec2 = tuple[float, float]

@@ -28,7 +28,7 @@ from dezniro.plan.reference import reference_length_m
 from dezniro.scenario import Scenario, require_simulation_keys
 from dezniro.sim.arena import add_arena
 from dezniro.sim.episode import Episode, simulate
-from dezniro.sim.model import compile_spec, resolve
+from dezniro.sim.model import compile_spec, resolve, subtree_geoms
 from dezniro.sim.video import Marker
 from dezniro.tasks.base import Metrics, RunContext, TaskResult, build_model
 
@@ -395,8 +395,7 @@ class DriveTask(PlanTask):
             return plan, original, None, {}
         episode, walls = self.episode(scenario, plan.path, original)
         model = episode.model
-        base = resolve(model, mujoco.mjtObj.mjOBJ_BODY, "base")
-        base_geoms = [g for g in range(model.ngeom) if model.body_rootid[model.geom_bodyid[g]] == base]
+        base_geoms = subtree_geoms(model, "base")
         wall_geoms = [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, w) for w in walls]
         episode.watch_contacts = {"base_obstacle": (base_geoms, wall_geoms)}
         video_path = ctx.out_dir / "video.mp4" if ctx is not None and ctx.video else None
