@@ -4,7 +4,6 @@ import re
 import xml.etree.ElementTree as ET
 
 import mujoco
-import numpy as np
 import pytest
 
 from dezniro.paths import ASSETS_DIR
@@ -35,18 +34,11 @@ def test_part_layout(path):
 
 
 @pytest.mark.parametrize("path", SCENES, ids=lambda p: str(p.parent.relative_to(ASSETS_DIR)))
-def test_steps_under_random_control_without_warnings(path):
+def test_steps_under_random_control_without_warnings(path, random_control_check):
     model = mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
-    rng = np.random.default_rng(0)
-    lo, hi = model.actuator_ctrlrange.T
-    for _ in range(int(1.0 / model.opt.timestep)):
-        data.ctrl[:] = rng.uniform(lo, hi)
-        mujoco.mj_step(model, data)
-    n_warnings = int(mujoco.mjtWarning.mjNWARNING)
-    assert [data.warning[i].number for i in range(n_warnings)] == [0] * n_warnings
-    assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
+    random_control_check(model, data)
 
 
 @pytest.mark.parametrize("path", SCENES, ids=lambda p: str(p.parent.relative_to(ASSETS_DIR)))

@@ -107,23 +107,15 @@ def test_lab_seed_perturbation_is_within_the_stated_range():
     assert brick_pose(p, 0).yaw_rad == 0.0
 
 
-def test_assembled_world_steps_under_random_control_without_warnings():
+def test_assembled_world_steps_under_random_control_without_warnings(random_control_check):
     import mujoco
-    import numpy as np
 
     from dezniro.interact.scene import BrickPose, build_spec, home_qpos
 
     model = build_spec(BrickPose(0.75, 0.5)).compile()
     data = mujoco.MjData(model)
     data.qpos[:] = home_qpos(model)
-    rng = np.random.default_rng(0)
-    lo, hi = model.actuator_ctrlrange.T
-    for _ in range(int(1.0 / model.opt.timestep)):
-        data.ctrl[:] = rng.uniform(lo, hi)
-        mujoco.mj_step(model, data)
-    n = int(mujoco.mjtWarning.mjNWARNING)
-    assert [data.warning[i].number for i in range(n)] == [0] * n
-    assert np.isfinite(data.qpos).all()
+    random_control_check(model, data)
     # Two arms from one description: the same joints under both prefixes.
     names = [model.joint(i).name for i in range(model.njnt)]
     for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"):

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import deterministic_metrics
 
 from dezniro import runner
 from dezniro.errors import ScenarioError
@@ -52,15 +53,9 @@ def test_path_csv_and_plots(tmp_path):
         assert (tmp_path / png).stat().st_size > 0
 
 
-def test_same_seed_same_plan(tmp_path):
-    a, b = tmp_path / "a", tmp_path / "b"
-    a.mkdir()
-    b.mkdir()
-    for out in (a, b):
-        runner.execute(load("plan-prm"), out, video=False)
-    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
-    assert {k: v for k, v in ma.items() if not k.endswith("_wall_s")} == \
-        {k: v for k, v in mb.items() if not k.endswith("_wall_s")}
+def test_same_seed_same_plan(run_twice):
+    a, b = run_twice("plan-prm")
+    assert deterministic_metrics(a) == deterministic_metrics(b)
     assert (a / "path.csv").read_bytes() == (b / "path.csv").read_bytes()
 
 

@@ -58,12 +58,8 @@ def test_gain_sweep_outputs(tmp_path):
     assert "| 10/0/0 | q1 | " in table and "oscillatory" in table.split("| 10/0/0 | q1 |")[1].split("\n")[0]
 
 
-def test_same_seed_same_metrics_to_the_bit(tmp_path):
-    a, b = tmp_path / "a", tmp_path / "b"
-    a.mkdir()
-    b.mkdir()
-    for out in (a, b):
-        runner.execute(load("arm-pid"), out, video=False)
+def test_same_seed_same_metrics_to_the_bit(run_twice):
+    a, b = run_twice("arm-pid")
     assert (a / "metrics.json").read_bytes() == (b / "metrics.json").read_bytes()
     ta, tb = np.load(a / "trajectory.npz"), np.load(b / "trajectory.npz")
     for key in ta.files:
