@@ -79,8 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``run-scenario`` console script."""
     args = build_parser().parse_args(argv)
     try:  # after argparse, so --help stays instant; MuJoCo reads MUJOCO_GL when it is imported
-        from dezniro import runner
-        from dezniro import scenario as scenario_mod
+        from dezniro import runner, scenario as scenario_mod, tasks
     except (ImportError, RuntimeError) as err:
         print(f"run-scenario: error: cannot load MuJoCo: {err}", file=sys.stderr)
         return 2
@@ -94,9 +93,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return runner.EXIT_BAD_INPUT
     progress = Progress(args.scenario, enabled=sys.stderr.isatty() and not args.json)
     try:
-        sc = scenario_mod.load(args.scenario, overrides_from(args))
-        out_dir = runner.prepare_out_dir(args.out or runner.default_out_dir(sc.name), args.force)
-        report = runner.execute(sc, out_dir, video=not args.no_video, progress=progress, jobs=args.jobs)
+        sc = tasks.load(args.scenario, overrides_from(args))
+        out = runner.prepare_out_dir(args.out, args.force, sc.name)
+        try:
+            report = runner.execute(sc, out.path, video=not args.no_video, progress=progress, jobs=args.jobs)
+        finally:
+            out.release()
     except DezniroError as err:
         progress.done()
         print(f"run-scenario: error: {err}", file=sys.stderr)

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import fcntl
+import os
 import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import mujoco
 import numpy as np
@@ -16,7 +18,7 @@ import numpy as np
 from dezniro.errors import OutputError, SimulationDiverged
 from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
 from dezniro.scenario import Scenario
-from dezniro.tasks import TASKS
+from dezniro.tasks import task_of
 from dezniro.tasks.base import Metrics, RunContext
 
 EXIT_SUCCESS = 0
@@ -36,23 +38,79 @@ class Report:
     summary: str | None = None
 
 
+LOCK_FILE = ".run.lock"
+MAX_SUFFIX = 10_000
+
+
 def default_out_dir(name: str, now: datetime | None = None) -> Path:
-    """``runs/<name>-<YYYYmmdd-HHMMSS>`` under the current directory."""
+    """``runs/<name>-<YYYYmmdd-HHMMSS>`` under the current directory (``prepare_out_dir`` adds a suffix
+    when another run took it)."""
     stamp = (now or datetime.now()).strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{name}-{stamp}"
 
 
-def prepare_out_dir(out_dir: Path, force: bool) -> Path:
-    """Create the output folder; an existing non-empty one is an error unless ``force``."""
+@dataclass
+class OutDir:
+    """An output folder held by this run: created by it, or locked by it, so no other run writes there."""
+
+    path: Path
+    lock: IO[str] | None = None
+
+    def release(self) -> None:
+        """Let other runs have the folder (the lock file goes; the results stay)."""
+        if self.lock is not None:
+            (self.path / LOCK_FILE).unlink(missing_ok=True)
+            self.lock.close()
+            self.lock = None
+
+
+def create_unique(base: Path) -> Path:
+    """Create ``base``, or ``base-2``, ``base-3``, ... : the first that no one has. ``mkdir`` is atomic, so two
+    runs started at the same moment never get the same folder."""
+    try:
+        base.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"cannot create output folder {base.parent}: {err}") from err
+    for k in range(1, MAX_SUFFIX):
+        path = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as err:
+            raise OutputError(f"cannot create output folder {path}: {err}") from err
+        return path
+    raise OutputError(f"output folders {base}-2 to -{MAX_SUFFIX - 1} all exist; clean {base.parent} up")
+
+
+def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run") -> OutDir:
+    """The run's output folder.
+
+    Without ``out_dir`` a fresh folder ``runs/<name>-<timestamp>[-k]`` is created exclusively. A given
+    ``out_dir`` is created if missing and locked for the run (``flock``, released by the OS if the run dies);
+    one that another run holds, or that has files in it (without ``force``), is an error.
+    """
+    if out_dir is None:
+        return OutDir(create_unique(default_out_dir(name)))
     if out_dir.exists() and not out_dir.is_dir():
         raise OutputError(f"output path {out_dir} exists and is not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not force:
-        raise OutputError(f"output folder {out_dir} already exists and is not empty; pass --force to overwrite it")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
+        lock = open(out_dir / LOCK_FILE, "w")  # noqa: SIM115 - held for the run, closed by release()
     except OSError as err:
         raise OutputError(f"cannot create output folder {out_dir}: {err}") from err
-    return out_dir
+    try:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as err:
+        lock.close()
+        raise OutputError(f"output folder {out_dir} is in use by another run") from err
+    others = [p for p in out_dir.iterdir() if p.name != LOCK_FILE]
+    if others and not force:
+        lock.close()
+        raise OutputError(f"output folder {out_dir} already exists and is not empty; pass --force to overwrite it")
+    lock.write(f"{os.getpid()}\n")
+    lock.flush()
+    return OutDir(out_dir, lock)
 
 
 def compiled_model_bytes(spec: mujoco.MjSpec) -> bytes:
@@ -83,8 +141,8 @@ def execute(
     A diverged simulation and Ctrl-C are recorded in metrics.json as failures (exit codes 1 and 130);
     nothing already written is left half-written.
     """
-    task = TASKS[scenario.common.task]
-    header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.common.seed, "task": task.name}
+    task = task_of(scenario)
+    header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.seed, "task": task.name}
     start = time.perf_counter()
     ctx = RunContext(out_dir=out_dir, video=video, progress=progress, jobs=jobs)
     try:
@@ -110,7 +168,7 @@ def execute(
     if result.spec is not None:
         write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
         write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
-    sim_s = scenario.common.duration_s
+    sim_s = result.sim_time_s
     write_json_atomic(
         out_dir / "run.json",
         {

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dezniro.arm3.kinematics import Arm3
-from dezniro.dh import DHRow, dh_matrix, forward_kinematics
+from dezniro.kinematics.arm3 import Arm3
+from dezniro.kinematics.dh import DHRow, dh_matrix, forward_kinematics
 from dezniro.errors import UnreachableError
 
 ARM = Arm3()

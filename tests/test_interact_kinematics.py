@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dezniro.dh import dh_matrix_standard
-from dezniro.interact.euler import rotation_from_rpy, rpy_from_rotation
+from dezniro.kinematics.dh import dh_matrix_standard
+from dezniro.kinematics.euler import rotation_from_rpy, rpy_from_rotation
 from dezniro.paths import ASSETS_DIR
 
 # Rethink's Baxter kinematics, standard DH per arm from the S0 joint frame: (theta offset, d, a, alpha).

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from dezniro.arm3.kinematics import Arm3
+from dezniro.kinematics.arm3 import Arm3
 from dezniro.errors import ScenarioError, SimulationDiverged
 from dezniro.paths import ASSETS_DIR
 from dezniro.sim import loop

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from dezniro import runner
-from dezniro.interact.script import Script
+from dezniro.control.script import Script
 from dezniro.paths import SCENARIOS_DIR
 from dezniro.scenario import load
 

@@ -16,7 +16,7 @@ from dezniro.plan.graph import dijkstra
 from dezniro.plan.grid import OccupancyMap, dilate, footprint_mask, load_map
 from dezniro.plan.paths import min_clearance_m, path_length, shortcut
 from dezniro.plan.reference import reference_length_m, reference_path
-from dezniro.sim.arena import merge_rectangles
+from dezniro.scenes.arena import merge_rectangles
 
 MAP = ASSETS_DIR / "maps" / "denir_map.png"
 RES = 0.0625

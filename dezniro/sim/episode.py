@@ -1,59 +1,196 @@
-"""One simulated episode: a compiled model, its controller, what to log, and the run through the step loop."""
+"""One episode of a compiled model: ``reset(seed)``, ``step(command)`` for one control tick, ``done``.
+
+The episode owns time. Per control tick, in this order::
+
+    (mj_step1 has run)  positions, velocities and everything derived from them (site poses, qfrc_bias, qM)
+                        are consistent with the current state: whoever decides the command may read any of it
+    step(command)       scheduled world changes that are due apply (an obstacle appears), ctrl = command,
+                        observers see the state at t and the command applied from t,
+                        mj_step2, mj_step for the remaining substeps, mj_step1 for the next tick
+
+This is MuJoCo's own ``mj_step`` split in two (valid for the Euler and implicit integrators, not RK4), the
+same sequence as dm_control's ``Physics.step`` with ``legacy_step``: so a dm_env environment stepping this
+episode integrates the very same trajectory. The physics timestep comes from the model; the control period
+must be an integer multiple of it (it may equal it, as torque control needs).
+
+Nothing outside writes ``data``: ``data`` is exposed for reading (controllers, policies, viewers).
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
+from typing import Protocol
 
 import mujoco
+import numpy as np
 
-from dezniro.sim import loop
-from dezniro.sim.observers import TrajectoryLogger
-from dezniro.sim.video import MarkerFn, VideoConfig, VideoRecorder
+from dezniro.errors import ScenarioError, SimulationDiverged
+
+# How often the episode checks for a diverged simulation [control ticks]; a check costs ~1 µs.
+HEALTH_CHECK_TICKS = 50
+
+_WARNINGS_THAT_STOP = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+)
 
 
-@dataclass
+class Observer(Protocol):
+    """Watches the run: a video recorder, a trajectory logger, a metric probe."""
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
+        """Called once before the first tick with the number of observations to come (ticks + final state)."""
+
+    def __call__(self, data: mujoco.MjData) -> None:
+        """Called after every control tick's command is applied, before physics integrates it."""
+
+
+InitialState = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
+
+
+@dataclass(frozen=True)
+class WorldChange:
+    """A change to the world at a time, made by the episode (never by a controller): e.g. the lab's red
+    sphere appearing beside the elbow at t = 2 s, as a mocap body moved from its parking place."""
+
+    time_s: float
+    apply: Callable[[mujoco.MjData], None]
+
+
+def substeps(model: mujoco.MjModel, control_dt_s: float) -> int:
+    """Physics steps per control tick; refuses a control period that is not a multiple of the timestep."""
+    ratio = control_dt_s / model.opt.timestep
+    n = round(ratio)
+    if n < 1 or not math.isclose(ratio, n, rel_tol=1e-9, abs_tol=1e-9):
+        raise ScenarioError(
+            f"control_dt_s = {control_dt_s:g} s is not a positive integer multiple of the model's "
+            f"timestep {model.opt.timestep:g} s"
+        )
+    return n
+
+
 class Episode:
-    """Everything the step loop needs for one run; built by a task from a scenario."""
+    """A compiled model stepped one control tick at a time.
 
-    spec: mujoco.MjSpec
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    controller: loop.Controller
-    log_sites: Sequence[str] = ()
-    log_bodies: Sequence[str] = ()
-    markers: MarkerFn | None = None
-    extra_observers: list[loop.Observer] = field(default_factory=list)
-    # Named pairs of geom-id sets whose contacts the trajectory counts per tick, e.g. base vs walls.
-    watch_contacts: dict[str, tuple[Sequence[int], Sequence[int]]] = field(default_factory=dict)
-
-
-def simulate(
-    episode: Episode,
-    duration_s: float,
-    control_dt_s: float,
-    video_path: Path | None = None,
-    video: VideoConfig | None = None,
-    progress: Callable[[float], None] | None = None,
-) -> tuple[TrajectoryLogger, int]:
-    """Run the episode, logging its trajectory and, if ``video_path`` is given, recording a video.
-
-    Returns:
-        The trajectory logger and the number of video frames written.
+    Args:
+        model: the compiled model.
+        data: its data (``Physics.data.ptr`` when a dm_control Physics owns it).
+        duration_s: simulated time of the whole episode [s].
+        control_dt_s: control period [s], an integer multiple of the model's timestep.
+        initial_state: sets ``data``'s state at reset, given the seed (``data`` has just been reset to qpos0).
+        observers: called after every command, and once more on the final state.
+        changes: world changes at given times.
+        groups: actuator groups by name (e.g. ``left_arm``), each an ordered tuple of actuator names.
     """
-    logger = TrajectoryLogger(sites=episode.log_sites, bodies=episode.log_bodies, watch_contacts=episode.watch_contacts)
-    observers: list[loop.Observer] = [logger, *episode.extra_observers]
-    recorder = None
-    if video_path is not None:
-        recorder = VideoRecorder(video_path, video or VideoConfig(), episode.markers)
-        observers.append(recorder)
-    try:
-        loop.run(episode.model, episode.data, episode.controller, observers, duration_s, control_dt_s, progress)
-    except BaseException:
-        if recorder is not None:
-            recorder.abort()
-        raise
-    if recorder is not None:
-        recorder.finish()
-    return logger, (recorder.frames if recorder is not None else 0)
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        duration_s: float,
+        control_dt_s: float,
+        initial_state: InitialState | None = None,
+        observers: Sequence[Observer] = (),
+        changes: Sequence[WorldChange] = (),
+        groups: dict[str, tuple[str, ...]] | None = None,
+    ) -> None:
+        if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            raise ScenarioError("the step loop splits mj_step into mj_step1/mj_step2, which RK4 does not allow")
+        self.model = model
+        self.data = data
+        self.control_dt_s = control_dt_s
+        self.duration_s = duration_s
+        self.substeps = substeps(model, control_dt_s)
+        self.n_ticks = round(duration_s / control_dt_s)
+        self.observers = list(observers)
+        self.changes = sorted(changes, key=lambda c: c.time_s)
+        self.groups = dict(groups) if groups is not None else {"all": tuple(_actuator_names(model))}
+        self._initial_state = initial_state
+        self.tick = 0
+        self.seed = 0
+
+    @property
+    def done(self) -> bool:
+        """True once every tick of the episode has run."""
+        return self.tick >= self.n_ticks
+
+    def reset(self, seed: int = 0) -> None:
+        """Put the model in its initial state for ``seed``; observers start afresh."""
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        if self._initial_state is not None:
+            self._initial_state(model, data, seed)
+        self.seed = seed
+        self.tick = 0
+        self._pending = list(self.changes)
+        self._next_change_s = self._pending[0].time_s if self._pending else math.inf
+        mujoco.mj_step1(model, data)
+        for obs in self.observers:
+            obs.reset(model, data, self.n_ticks + 1)
+
+    def apply(self, command: Sequence[float] | np.ndarray) -> None:
+        """The first half of a tick: due world changes, the command into ``ctrl``, the observers."""
+        data = self.data
+        if data.time + 1e-9 >= self._next_change_s:
+            self._apply_changes()
+        data.ctrl[:] = command
+        for obs in self.observers:
+            obs(data)
+
+    def advance(self) -> None:
+        """The second half of a tick: integrate one control period, then bring derived quantities up to date."""
+        model, data = self.model, self.data
+        mujoco.mj_step2(model, data)
+        if self.substeps > 1:
+            mujoco.mj_step(model, data, self.substeps - 1)
+        mujoco.mj_step1(model, data)
+        self.tick += 1
+        if not self.tick % HEALTH_CHECK_TICKS:
+            check_health(data)
+
+    def step(self, command: Sequence[float] | np.ndarray) -> None:
+        """One control tick (``apply`` then ``advance``, written out: this is the hot path)."""
+        data, model = self.data, self.model
+        if data.time + 1e-9 >= self._next_change_s:
+            self._apply_changes()
+        data.ctrl[:] = command
+        for obs in self.observers:
+            obs(data)
+        mujoco.mj_step2(model, data)
+        if self.substeps > 1:
+            mujoco.mj_step(model, data, self.substeps - 1)
+        mujoco.mj_step1(model, data)
+        self.tick += 1
+        if not self.tick % HEALTH_CHECK_TICKS:
+            check_health(data)
+
+    def finish(self) -> None:
+        """After the last tick: check the state and show it to the observers, the last command still applied."""
+        check_health(self.data)
+        for obs in self.observers:
+            obs(self.data)
+
+    def _apply_changes(self) -> None:
+        while self._pending and self.data.time + 1e-9 >= self._pending[0].time_s:
+            self._pending.pop(0).apply(self.data)
+        self._next_change_s = self._pending[0].time_s if self._pending else math.inf
+
+
+def _actuator_names(model: mujoco.MjModel) -> list[str]:
+    return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"actuator{i}" for i in range(model.nu)]
+
+
+def check_health(data: mujoco.MjData) -> None:
+    """Raise SimulationDiverged on a MuJoCo warning of a bad state or a non-finite state."""
+    for w in _WARNINGS_THAT_STOP:
+        if data.warning[w].number > 0:
+            raise SimulationDiverged(
+                f"MuJoCo warning {mujoco.mjtWarning(w).name} at t = {data.time:.3f} s "
+                f"(index {data.warning[w].lastinfo}): the simulation diverged"
+            )
+    if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+        raise SimulationDiverged(f"non-finite state at t = {data.time:.3f} s: the simulation diverged")

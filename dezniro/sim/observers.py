@@ -2,9 +2,11 @@
 
 Per tick it copies MuJoCo's state vector (time, qpos, qvel, act, the solver's warm start, ctrl, mocap
 poses) with one ``mj_getState`` call, the cheapest complete record there is. World poses of sites and bodies and the
-contact count are position-dependent, so ``arrays()`` recomputes them after the run by setting each logged
-state on a scratch ``MjData`` and calling ``mj_kinematics`` and ``mj_collision``: the same computation the
-loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the loop.
+contact count are position-dependent, so ``arrays()`` recomputes them after the run, once, by setting each
+logged state on a scratch ``MjData`` and calling ``mj_kinematics`` and ``mj_collision``: the same computation
+the loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the loop. Asked for actuator
+forces it also runs ``mj_fwdVelocity`` and ``mj_fwdActuation``; asked for contact forces, the whole
+``mj_forward`` (the logged warm start makes the solver give the step's own forces) and ``mj_contactForce``.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from dezniro.sim.model import resolve
+from dezniro.names import resolve
 
 _T = mujoco.mjtState
 # The fields we keep, in MuJoCo's own order within a state vector.
@@ -42,10 +44,14 @@ class TrajectoryLogger:
         sites: Sequence[str] = (),
         bodies: Sequence[str] = (),
         watch_contacts: dict[str, tuple[Sequence[int], Sequence[int]]] | None = None,
+        actuator_forces: bool = False,
+        contact_forces: bool = False,
     ) -> None:
         self.site_names = tuple(sites)
         self.body_names = tuple(bodies)
         self.watch_contacts = dict(watch_contacts or {})
+        self.actuator_forces = actuator_forces
+        self.contact_forces = contact_forces
         self.n = 0
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
@@ -95,6 +101,9 @@ class TrajectoryLogger:
         body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
         ncon = np.zeros(n, dtype=np.int32)
         watched = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
+        normal = {name: np.zeros(n) for name in self.watch_contacts} if self.contact_forces else {}
+        qfrc_actuator = np.zeros((n, model.nv)) if self.actuator_forces else None
+        force6 = np.zeros(6)
         member = {}
         for name, (group_a, group_b) in self.watch_contacts.items():
             in_a = np.zeros(model.ngeom, dtype=bool)
@@ -105,10 +114,20 @@ class TrajectoryLogger:
         sx, sm, bx, bq = scratch.site_xpos, scratch.site_xmat, scratch.xpos, scratch.xquat
         set_state, states = mujoco.mj_setState, self._rows
         kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
+        forward, fwd_position = self.contact_forces, self.actuator_forces
         for i in range(n):
             set_state(model, scratch, states[i], STATE_SPEC)
-            kinematics(model, scratch)
-            collision(model, scratch)
+            if forward:
+                mujoco.mj_forward(model, scratch)
+            elif fwd_position:
+                mujoco.mj_fwdPosition(model, scratch)
+                mujoco.mj_fwdVelocity(model, scratch)
+                mujoco.mj_fwdActuation(model, scratch)
+            else:
+                kinematics(model, scratch)
+                collision(model, scratch)
+            if qfrc_actuator is not None:
+                qfrc_actuator[i] = scratch.qfrc_actuator
             if want_sites:
                 site_pos[i] = sx  # type: ignore[index]
                 site_mat[i] = sm  # type: ignore[index]
@@ -119,14 +138,24 @@ class TrajectoryLogger:
             if watched and scratch.ncon:
                 g1, g2 = scratch.contact.geom1, scratch.contact.geom2
                 for name, (in_a, in_b) in member.items():
-                    watched[name][i] = int(np.count_nonzero((in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])))
+                    hits = (in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])
+                    watched[name][i] = int(np.count_nonzero(hits))
+                    if normal:
+                        total = 0.0
+                        for c in np.flatnonzero(hits):
+                            mujoco.mj_contactForce(model, scratch, int(c), force6)
+                            total += force6[0]  # the normal component, in the contact frame [N]
+                        normal[name][i] = total
         empty3, empty4, empty9 = np.zeros((n, 0, 3)), np.zeros((n, 0, 4)), np.zeros((n, 0, 9))
         site_pos = site_pos[:, self._site_ids] if site_pos is not None else empty3
         site_mat = site_mat[:, self._site_ids] if site_mat is not None else empty9
         body_pos = body_pos[:, self._body_ids] if body_pos is not None else empty3
         body_quat = body_quat[:, self._body_ids] if body_quat is not None else empty4
         self._derived = {"site_pos": site_pos, "site_mat": site_mat, "body_pos": body_pos,
-                         "body_quat": body_quat, "ncon": ncon, **{f"contacts/{k}": v for k, v in watched.items()}}
+                         "body_quat": body_quat, "ncon": ncon, **{f"contacts/{k}": v for k, v in watched.items()},
+                         **{f"contact_force/{k}": v for k, v in normal.items()}}
+        if qfrc_actuator is not None:
+            self._derived["qfrc_actuator"] = qfrc_actuator
         return self._derived
 
     def site_pos(self, name: str) -> NDArray[np.float64]:
@@ -146,6 +175,10 @@ class TrajectoryLogger:
         out["ncon"] = derived["ncon"]
         for name in self.watch_contacts:
             out[f"contacts/{name}"] = derived[f"contacts/{name}"]
+            if self.contact_forces:
+                out[f"contact_force/{name}"] = derived[f"contact_force/{name}"]
+        if self.actuator_forces:
+            out["qfrc_actuator"] = derived["qfrc_actuator"]
         for k, name in enumerate(self.site_names):
             out[f"pos/{name}"] = derived["site_pos"][:, k]
             xyzw = Rotation.from_matrix(derived["site_mat"][:, k].reshape(-1, 3, 3)).as_quat(canonical=True)

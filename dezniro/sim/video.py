@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from dezniro.errors import RenderError
-from dezniro.sim.model import resolve
+from dezniro.names import resolve
 
 
 @dataclass(frozen=True)

@@ -1,11 +1,42 @@
-"""The task registry: ``task = "<name>"`` in a scenario file picks one of these."""
+"""The task registry: ``task = "<name>"`` in a scenario file picks one of these; ``load`` reads a file for it."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
+from dezniro import scenario as _scenario
+from dezniro.scenario import Scenario
 from dezniro.tasks.arm import ArmTargetsTask
-from dezniro.tasks.base import Task
+from dezniro.tasks.base import SimulatedTask, Task
+from dezniro.tasks.drive import DriveTask
 from dezniro.tasks.gain_sweep import GainSweepTask
 from dezniro.tasks.manipulate import ManipulateTask
-from dezniro.tasks.plan import DriveTask, PlanTask
+from dezniro.tasks.plan import PlanTask
 
-TASKS: dict[str, Task] = {task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), ManipulateTask())}
+TASKS: dict[str, Task[Any]] = {
+    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), ManipulateTask())
+}
+
+
+def load(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario[Any]:
+    """Read, override and validate a scenario file (a shipped name or a path) against its task.
+
+    Raises:
+        ScenarioError: one line naming the file, the key and what was expected.
+    """
+    return _scenario.load(name_or_path, overrides, TASKS)
+
+
+def task_of(scenario: Scenario[Any]) -> Task[Any]:
+    """The task a scenario names."""
+    return TASKS[scenario.common.task]
+
+
+def simulated(scenario: Scenario[Any]) -> SimulatedTask[Any] | None:
+    """The scenario's task if it simulates (it can build a steppable episode), else None."""
+    task = TASKS[scenario.common.task]
+    return task if hasattr(task, "setup") else None  # type: ignore[return-value]
+
+
+__all__ = ["TASKS", "load", "simulated", "task_of"]

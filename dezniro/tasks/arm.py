@@ -14,16 +14,29 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.arm3.kinematics import Arm3
+from dezniro import plots
 from dezniro.control.joint_trajectory import Feedforward, JointTrajectoryController
 from dezniro.control.pid import PidGains
 from dezniro.control.trajectory import Segment, piecewise_reference
-from dezniro.errors import ScenarioError, UnreachableError
-from dezniro.scenario import Scenario, require_simulation_keys
-from dezniro.sim.episode import Episode, simulate
-from dezniro.sim.model import resolve
+from dezniro.errors import ModelError, ScenarioError, UnreachableError
+from dezniro.kinematics.arm3 import Arm3
+from dezniro.names import resolve
+from dezniro.scenario import Scenario, load
+from dezniro.scenes.asset import ModelConfig, build_spec
+from dezniro.sim.episode import Episode
+from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import Marker
-from dezniro.tasks.base import Metrics, RunContext, TaskResult, build_model
+from dezniro.tasks.base import (
+    HEADLESS,
+    Arrays,
+    Metrics,
+    RunContext,
+    Setup,
+    SimulationParams,
+    TaskResult,
+    compile_checked,
+    simulate,
+)
 
 ARM = Arm3()
 JOINTS = ("q0", "q1", "q2")
@@ -76,10 +89,11 @@ class CompareConfig:
     scenario: str = ""
 
 
-@dataclass(frozen=True)
-class ArmTargetsParams:
-    """The arm task's sections of a scenario file."""
+@dataclass(frozen=True, kw_only=True)
+class ArmTargetsParams(SimulationParams):
+    """The arm task's keys: the model (scene file and edits such as the payload), gains and targets."""
 
+    model: ModelConfig
     controller: ControllerConfig
     targets: TargetsConfig
     compare: CompareConfig = CompareConfig()
@@ -112,41 +126,49 @@ def schedule_s(targets: TargetsConfig) -> float:
     return len(targets.xyz_m) * (targets.move_s + targets.hold_s)
 
 
+GROUPS = {"arm": JOINTS}  # the 3-link arm's one actuator group: a torque motor per joint
+
+
+def load_compared(scenario: Scenario[ArmTargetsParams]) -> Scenario[ArmTargetsParams]:
+    """The scenario named by ``compare.scenario``, at this one's duration (its own comparison switched off)."""
+    p = scenario.params
+    try:
+        other = load(p.compare.scenario, ["compare.scenario=''"], {ArmTargetsTask.name: ArmTargetsTask()})
+    except ScenarioError as err:
+        raise ScenarioError(f"{scenario.source}: key 'compare.scenario': {err}") from err
+    if other.params.targets.xyz_m != p.targets.xyz_m:
+        raise ScenarioError(f"{scenario.source}: key 'compare.scenario': '{p.compare.scenario}' must have the same "
+                            "targets")
+    return other.with_params(dataclasses.replace(other.params, duration_s=p.duration_s))
+
+
 class ArmTargetsTask:
     """``task = "arm-targets"``."""
 
     name: ClassVar[str] = "arm-targets"
     Params: ClassVar[type] = ArmTargetsParams
 
-    def validate(self, scenario: Scenario) -> None:
-        p: ArmTargetsParams = scenario.params
+    def validate(self, scenario: Scenario[ArmTargetsParams]) -> None:
+        p = scenario.params
         src = scenario.source
-        require_simulation_keys(scenario)
         for i, xyz in enumerate(p.targets.xyz_m):
             try:
                 ARM.ik(xyz)
             except UnreachableError as err:
                 raise UnreachableError(f"{src}: key 'targets.xyz_m[{i}]': {err}") from err
         need = schedule_s(p.targets)
-        if scenario.common.duration_s + 1e-9 < need:
+        if p.duration_s + 1e-9 < need:
             raise ScenarioError(
                 f"{src}: key 'duration_s': expected at least {need:g} s (every target's move and hold), "
-                f"got {scenario.common.duration_s:g}"
+                f"got {p.duration_s:g}"
             )
         # Last, once the file itself is valid: the model builds and its timestep fits the control period.
-        build_model(scenario)
+        self.setup(scenario)
         if p.compare.scenario:
-            from dezniro.scenario import load
+            load_compared(scenario)
 
-            other = load(p.compare.scenario)
-            if other.common.task != self.name or other.params.targets.xyz_m != p.targets.xyz_m:
-                raise ScenarioError(
-                    f"{src}: key 'compare.scenario': '{p.compare.scenario}' must be an arm-targets scenario "
-                    "with the same targets"
-                )
-
-    def metric_names(self, scenario: Scenario) -> set[str]:
-        p: ArmTargetsParams = scenario.params
+    def metric_names(self, scenario: Scenario[ArmTargetsParams]) -> set[str]:
+        p = scenario.params
         out = {
             "max_target_error_m",
             "rms_tracking_error_m",
@@ -166,23 +188,28 @@ class ArmTargetsTask:
             }
         return out
 
-    def episode(self, scenario: Scenario) -> tuple[Episode, dict[str, NDArray[np.float64]]]:
-        """The model, controller and reference of a run (no video, nothing written)."""
-        c = scenario.common
-        p: ArmTargetsParams = scenario.params
-        spec, model = build_model(scenario)
-        for joint in JOINTS:
-            resolve(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-        data = mujoco.MjData(model)
-        mujoco.mj_resetDataKeyframe(model, data, resolve(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
-        q_home = data.qpos.copy()
+    def setup(self, scenario: Scenario[ArmTargetsParams]) -> Setup:
+        """The model, the reference through IK and minimum-jerk moves, and the PID (nothing runs here)."""
+        p = scenario.params
+        try:
+            spec = build_spec(p.model)
+        except ModelError as err:
+            raise ModelError(f"{scenario.source}: key 'model': {err}") from err
+        model = compile_checked(spec, scenario, p.control_dt_s)
+        try:
+            for joint in JOINTS:
+                resolve(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            home = resolve(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)
+        except ModelError as err:
+            raise ModelError(f"{scenario.source}: key 'model.scene': {err} (the arm task needs the 3-link arm)")
+        q_home = model.key_qpos[home].copy()
         goals = joint_goals(p.targets, q_home)
         segments = [Segment(g, p.targets.move_s, p.targets.hold_s) for g in goals]
-        n_ticks = round(c.duration_s / c.control_dt_s)
-        t = np.arange(n_ticks + 1, dtype=np.float64) * c.control_dt_s
+        n_ticks = round(p.duration_s / p.control_dt_s)
+        t = np.arange(n_ticks + 1, dtype=np.float64) * p.control_dt_s
         q_ref, qd_ref, qdd_ref = piecewise_reference(q_home, segments, t)
         controller = JointTrajectoryController(
-            q_ref, qd_ref, qdd_ref, p.controller.gains(), c.control_dt_s, p.controller.feedforward
+            q_ref, qd_ref, qdd_ref, p.controller.gains(), p.control_dt_s, p.controller.feedforward
         )
         period = p.targets.move_s + p.targets.hold_s
         targets = np.array(p.targets.xyz_m)
@@ -191,23 +218,22 @@ class ArmTargetsTask:
             i = min(int(time_s // period), len(targets) - 1)
             return [Marker(pos=tuple(targets[i]))]
 
-        episode = Episode(spec, model, data, controller, log_sites=(EE_SITE,), markers=markers)
-        return episode, {"q_ref": q_ref, "qd_ref": qd_ref, "qdd_ref": qdd_ref}
+        def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
+            mujoco.mj_resetDataKeyframe(model, data, home)
 
-    def measure(self, scenario: Scenario, ctx: RunContext | None) -> TaskResult:
-        """Run one episode and compute the arm metrics (``ctx`` None: headless, nothing written)."""
-        c = scenario.common
-        p: ArmTargetsParams = scenario.params
-        episode, ref = self.episode(scenario)
-        video_path = ctx.out_dir / "video.mp4" if ctx is not None and ctx.video else None
-        log, _ = simulate(
-            episode, c.duration_s, c.control_dt_s, video_path, c.video, ctx.progress if ctx else None
-        )
-        arrays = log.arrays()
+        logger = TrajectoryLogger(sites=(EE_SITE,))
+        episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
+                          groups=GROUPS)
+        return Setup(spec, episode, controller, logger, markers,
+                     extra={"q_ref": q_ref, "qd_ref": qd_ref, "qdd_ref": qdd_ref})
+
+    def measure(self, scenario: Scenario[ArmTargetsParams], setup: Setup, arrays: Arrays) -> Metrics:
+        """The arm metrics from the log (and the reference arrays added to it)."""
+        p = scenario.params
         time = arrays["time"]
         ee = arrays["pos/ee"]
         n = len(time)
-        q_ref = ref["q_ref"][:n]
+        q_ref = setup.extra["q_ref"][:n]
         ee_ref = ARM.fk_many(q_ref)
         period = p.targets.move_s + p.targets.hold_s
         target_idx = np.minimum((time // period).astype(int), len(p.targets.xyz_m) - 1)
@@ -223,7 +249,7 @@ class ArmTargetsTask:
             float(max(measured)) if len(measured) == len(p.targets.xyz_m) else None  # type: ignore[type-var]
         )
         metrics["rms_tracking_error_m"] = float(np.sqrt(np.mean(np.sum((ee - ee_ref) ** 2, axis=1))))
-        limits = np.abs(episode.model.actuator_ctrlrange).min(axis=1)
+        limits = np.abs(setup.episode.model.actuator_ctrlrange).min(axis=1)
         ctrl = arrays["ctrl"]
         for j, joint in enumerate(JOINTS):
             metrics[f"peak_torque_{joint}_Nm"] = float(np.abs(ctrl[:, j]).max())
@@ -232,33 +258,32 @@ class ArmTargetsTask:
         metrics["max_contacts"] = int(arrays["ncon"].max())
         metrics["duration_s"] = round(float(time[-1]), 9)
         arrays["target/q_ref"] = q_ref
-        arrays["target/qd_ref"] = ref["qd_ref"][:n]
+        arrays["target/qd_ref"] = setup.extra["qd_ref"][:n]
         arrays["target/xyz"] = target_xyz
         arrays["target/ee_ref"] = ee_ref
-        return TaskResult(metrics=metrics, arrays=arrays, spec=episode.spec)
+        return metrics
 
-    def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
-        p: ArmTargetsParams = scenario.params
-        result = self.measure(scenario, ctx)
+    def run(self, scenario: Scenario[ArmTargetsParams], ctx: RunContext) -> TaskResult:
+        p = scenario.params
+        setup = self.setup(scenario)
+        arrays = simulate(setup, scenario, ctx)
+        m = self.measure(scenario, setup, arrays)
+        result = TaskResult(metrics=m, arrays=arrays, spec=setup.spec, sim_time_s=p.duration_s)
         if p.compare.scenario:
-            from dezniro.scenario import load
-
-            base = load(p.compare.scenario)
-            base = dataclasses.replace(base, common=dataclasses.replace(base.common, duration_s=scenario.common.duration_s))
-            base_result = self.measure(base, None)
-            m = result.metrics
-            b = base_result.metrics
+            base = load_compared(scenario)
+            base_setup = self.setup(base)
+            base_arrays = simulate(base_setup, base, HEADLESS)
+            b = self.measure(base, base_setup, base_arrays)
             m["baseline_rms_tracking_error_m"] = b["rms_tracking_error_m"]
             m["baseline_max_target_error_m"] = b["max_target_error_m"]
             m["tracking_error_ratio"] = float(m["rms_tracking_error_m"]) / float(b["rms_tracking_error_m"])  # type: ignore[arg-type]
             ours, theirs = p.controller, base.params.controller
             ratios = [a / b_ for a, b_ in zip(ours.kp + ours.kd, theirs.kp + theirs.kd) if b_ > 0]
             m["max_gain_ratio"] = float(max(ratios))
-            result.arrays["baseline/pos/ee"] = base_result.arrays["pos/ee"]
-        from dezniro.plots import plot_arm_run
-
-        result.files += plot_arm_run(result.arrays, JOINTS, ctx.out_dir)
-        m = result.metrics
+            arrays["baseline/pos/ee"] = base_arrays["pos/ee"]
+            result.sim_time_s += base.params.duration_s
+        if ctx.out_dir is not None:
+            result.files += plots.plot_arm_run(arrays, JOINTS, ctx.out_dir)
         worst = m["max_target_error_m"]
         result.summary = (
             f"worst held error {float(worst) * 100:.2f} cm over {len(p.targets.xyz_m)} targets"  # type: ignore[arg-type]

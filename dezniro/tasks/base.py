@@ -1,80 +1,157 @@
-"""What a task is: the parameters it reads from a scenario file, and how it runs and measures itself."""
+"""What a task is: the parameters it reads from a scenario file, how it is built, run and measured.
+
+Every task returns one ``TaskResult``. A task that simulates also builds a ``Setup`` (the episode, its
+controller and logger) and measures the logged arrays, so the runner, the benchmark and the dm_env
+environment run any of them the same way, without knowing which task it is.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar, Generic, Protocol, TypeVar
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.errors import ModelError, ScenarioError
+from dezniro.names import compile_spec
 from dezniro.scenario import Scenario
+from dezniro.sim.episode import Episode, substeps
+from dezniro.sim.loop import Controller, run
+from dezniro.sim.observers import TrajectoryLogger
+from dezniro.sim.video import MarkerFn, VideoConfig, VideoRecorder
 
 Metrics = dict[str, float | int | bool | str | None]
+Arrays = dict[str, NDArray[Any]]
+P = TypeVar("P")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationParams:
+    """The keys of every task that simulates: how long, how often the controller decides, the video."""
+
+    duration_s: float = field(metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
+    control_dt_s: float = field(metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
+    video: VideoConfig = VideoConfig()
 
 
 @dataclass(frozen=True)
 class RunContext:
-    """Where and how a run writes: the output folder, whether to record video, progress and worker count."""
+    """Where and how a run writes: the output folder (None: nothing is written), video, progress, workers."""
 
-    out_dir: Path
+    out_dir: Path | None
     video: bool = True
     progress: Callable[[float], None] | None = None
     jobs: int = 1
 
+    @property
+    def writes(self) -> bool:
+        """Whether files (plots, tables, video) are written."""
+        return self.out_dir is not None
+
+
+HEADLESS = RunContext(out_dir=None, video=False)
+
 
 @dataclass
 class TaskResult:
-    """What a run produced: task metrics (units in the key names), trajectory arrays and the model that ran."""
+    """What any run produced: metrics (units in the key names), trajectory arrays, the model that ran, the
+    files written, and the simulated time [s] (0 for a task without physics)."""
 
     metrics: Metrics
-    arrays: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    arrays: Arrays = field(default_factory=dict)
     spec: mujoco.MjSpec | None = None
     files: list[str] = field(default_factory=list)
     hint: str | None = None  # what went wrong and what to change, appended to the reason of a failed run
     summary: str | None = None  # one line the CLI prints: the result a person looks for first
+    sim_time_s: float = 0.0
 
 
-class Task(Protocol):
+@dataclass
+class Setup:
+    """One simulated run, built and not yet run: the model's spec, the episode, its controller and logger."""
+
+    spec: mujoco.MjSpec
+    episode: Episode
+    controller: Controller
+    logger: TrajectoryLogger
+    markers: MarkerFn | None = None
+    extra: dict[str, Any] = field(default_factory=dict)  # what the task's measure needs (references, times)
+
+
+class Task(Protocol, Generic[P]):
     """A kind of scenario (``task = "..."`` in the file)."""
 
     name: ClassVar[str]
     Params: ClassVar[type[Any]]
 
-    def validate(self, scenario: Scenario) -> None:
+    def validate(self, scenario: Scenario[P]) -> None:
         """Check what the dataclasses cannot (targets reachable, names exist); raise a DezniroError."""
 
-    def metric_names(self, scenario: Scenario) -> set[str]:
+    def metric_names(self, scenario: Scenario[P]) -> set[str]:
         """Every metric the task reports, so success criteria can be checked before running."""
         ...
 
-    def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
-        """Run the scenario through the step loop and measure it."""
+    def run(self, scenario: Scenario[P], ctx: RunContext) -> TaskResult:
+        """Run the scenario and measure it."""
         ...
 
 
-def build_model(scenario: Scenario) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
-    """Build and compile the scenario's model, and check its control period against the model's timestep.
+class SimulatedTask(Task[P], Protocol):
+    """A task whose runs are episodes: buildable, steppable from outside (dm_env), measurable from the log."""
 
-    Errors name the scenario file and the key to change.
-    """
-    from dezniro.errors import ModelError, ScenarioError
-    from dezniro.scenario import require_simulation_keys
-    from dezniro.sim.loop import substeps
-    from dezniro.sim.model import build_spec, compile_spec
+    def setup(self, scenario: Scenario[P]) -> Setup:
+        """Build the model, episode, controller and logger of one run."""
+        ...
 
-    require_simulation_keys(scenario)
-    assert scenario.common.model is not None
+    def measure(self, scenario: Scenario[P], setup: Setup, arrays: Arrays) -> Metrics:
+        """The task's metrics from the logged arrays."""
+        ...
+
+
+def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: float) -> mujoco.MjModel:
+    """Compile the scenario's model and check its control period against the timestep; errors name the file."""
     try:
-        spec = build_spec(scenario.common.model)
         model = compile_spec(spec)
     except ModelError as err:
         raise ModelError(f"{scenario.source}: {err}") from err
     try:
-        substeps(model, scenario.common.control_dt_s)
+        substeps(model, control_dt_s)
     except ScenarioError as err:
         raise ScenarioError(f"{scenario.source}: key 'control_dt_s': {err}") from err
-    return spec, model
+    return model
+
+
+def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
+    """Run the setup's episode through the run loop (recording video when asked) and return the log's arrays,
+    derived in one replay."""
+    episode = setup.episode
+    recorder = None
+    if ctx.video and ctx.out_dir is not None:
+        recorder = VideoRecorder(ctx.out_dir / "video.mp4", scenario.params.video, setup.markers)
+        episode.observers.append(recorder)
+    try:
+        run(episode, setup.controller, scenario.seed, ctx.progress)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    finally:
+        if recorder is not None:
+            episode.observers.remove(recorder)
+    if recorder is not None:
+        recorder.finish()
+    return setup.logger.arrays()
+
+
+def new_data(model: mujoco.MjModel) -> mujoco.MjData:
+    """A fresh MjData (its state is set at the episode's reset)."""
+    return mujoco.MjData(model)
+
+
+def zeros_like_time(arrays: Arrays) -> NDArray[np.float64]:
+    """A zero series as long as the log."""
+    return np.zeros(len(arrays["time"]))

@@ -9,7 +9,6 @@ joint; the verdict of each row comes from its measurements (dezniro.metrics.step
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -20,12 +19,13 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro import plots
 from dezniro.io import write_text_atomic
 from dezniro.metrics.step_response import StepResponse, measure
 from dezniro.scenario import Scenario
-from dezniro.sim.episode import simulate
+from dezniro.scenes.asset import ModelConfig
 from dezniro.tasks.arm import JOINTS, ArmTargetsParams, ArmTargetsTask, ControllerConfig, TargetsConfig, Vec3
-from dezniro.tasks.base import Metrics, RunContext, TaskResult
+from dezniro.tasks.base import HEADLESS, Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, simulate
 
 
 @dataclass(frozen=True)
@@ -55,35 +55,42 @@ class SweepConfig:
         return None
 
 
-@dataclass(frozen=True)
-class GainSweepParams:
-    """The sweep task's section of a scenario file."""
+@dataclass(frozen=True, kw_only=True)
+class GainSweepParams(SimulationParams):
+    """The sweep task's keys: the arm model and the sweep."""
 
+    model: ModelConfig
     sweep: SweepConfig
 
 
-def row_scenario(scenario: Scenario, row: GainRow) -> Scenario:
+def row_scenario(scenario: Scenario[GainSweepParams], row: GainRow) -> Scenario[ArmTargetsParams]:
     """The arm scenario of one row: a step to the sweep target held for the whole duration."""
-    p: GainSweepParams = scenario.params
+    p = scenario.params
     params = ArmTargetsParams(
+        duration_s=p.duration_s, control_dt_s=p.control_dt_s, video=p.video, model=p.model,
         controller=ControllerConfig(kp=(row.kp,) * 3, ki=(row.ki,) * 3, kd=(row.kd,) * 3),
         targets=TargetsConfig(
-            xyz_m=(p.sweep.step_xyz_m,), move_s=0.0, hold_s=scenario.common.duration_s,
-            settle_window_s=scenario.common.duration_s, ik_solution=p.sweep.ik_solution,
+            xyz_m=(p.sweep.step_xyz_m,), move_s=0.0, hold_s=p.duration_s,
+            settle_window_s=p.duration_s, ik_solution=p.sweep.ik_solution,
         ),
     )
-    return dataclasses.replace(scenario, params=params)
+    return scenario.with_params(params)
 
 
-def _run_row(scenario: Scenario) -> dict[str, NDArray[np.float64]]:
-    episode, ref = ArmTargetsTask().episode(scenario)
-    log, _ = simulate(episode, scenario.common.duration_s, scenario.common.control_dt_s)
-    arrays = log.arrays()
-    arrays["target/q_ref"] = ref["q_ref"][: len(arrays["time"])]
+def _run_row(scenario: Scenario[ArmTargetsParams]) -> dict[str, NDArray[np.float64]]:
+    setup = ArmTargetsTask().setup(scenario)
+    arrays = simulate(setup, scenario, HEADLESS)
+    arrays["target/q_ref"] = setup.extra["q_ref"][: len(arrays["time"])]
     return arrays
 
 
-def simulate_rows(row_scenarios: list[Scenario], jobs: int) -> list[dict[str, NDArray[np.float64]]]:
+def video_row(scenario: Scenario[GainSweepParams]) -> Scenario[ArmTargetsParams]:
+    """The row the video shows (and the dm_env environment steps)."""
+    sweep = scenario.params.sweep
+    return row_scenario(scenario, sweep.rows[(sweep.video_row or len(sweep.rows)) - 1])
+
+
+def simulate_rows(row_scenarios: list[Scenario[ArmTargetsParams]], jobs: int) -> list[dict[str, NDArray[np.float64]]]:
     """Simulate every row, in ``jobs`` worker processes (each row is independent and deterministic)."""
     if jobs > 1 and len(row_scenarios) > 1:
         with ProcessPoolExecutor(max_workers=min(jobs, len(row_scenarios))) as pool:
@@ -102,10 +109,10 @@ class GainSweepTask:
     name: ClassVar[str] = "arm-gain-sweep"
     Params: ClassVar[type] = GainSweepParams
 
-    def validate(self, scenario: Scenario) -> None:
+    def validate(self, scenario: Scenario[GainSweepParams]) -> None:
         ArmTargetsTask().validate(row_scenario(scenario, scenario.params.sweep.rows[0]))
 
-    def metric_names(self, scenario: Scenario) -> set[str]:
+    def metric_names(self, scenario: Scenario[GainSweepParams]) -> set[str]:
         rows = scenario.params.sweep.rows
         names = {"rows", "rows_settled"}
         for i in range(1, len(rows) + 1):
@@ -115,8 +122,17 @@ class GainSweepTask:
                 names.add(f"row_{i}_{j}_settled")
         return names
 
-    def run(self, scenario: Scenario, ctx: RunContext) -> TaskResult:
-        sweep: SweepConfig = scenario.params.sweep
+    def setup(self, scenario: Scenario[GainSweepParams]) -> Setup:
+        """One run of the sweep: its video row's (a sweep is many episodes; an environment steps one)."""
+        return ArmTargetsTask().setup(video_row(scenario))
+
+    def measure(self, scenario: Scenario[GainSweepParams], setup: Setup, arrays: Arrays) -> Metrics:
+        """The video row's arm metrics (the sweep's own metrics need every row: see ``run``)."""
+        return ArmTargetsTask().measure(video_row(scenario), setup, arrays)
+
+    def run(self, scenario: Scenario[GainSweepParams], ctx: RunContext) -> TaskResult:
+        p = scenario.params
+        sweep: SweepConfig = p.sweep
         row_scenarios = [row_scenario(scenario, row) for row in sweep.rows]
         runs = simulate_rows(row_scenarios, sweep.jobs or ctx.jobs or (os.cpu_count() or 1))
         if ctx.progress is not None:
@@ -137,19 +153,16 @@ class GainSweepTask:
                 metrics[f"row_{i}_{j}_settled"] = r.settled
             settled_rows += all(r.settled for r in per_joint)
         metrics["rows_settled"] = settled_rows
-        files = write_tables(ctx.out_dir, sweep.rows, responses)
-        from dezniro.plots import plot_sweep
-
-        files += plot_sweep(runs, [row_label(i, r) for i, r in enumerate(sweep.rows)], JOINTS, ctx.out_dir)
-        video_i = (sweep.video_row or len(sweep.rows)) - 1
+        files: list[str] = []
         spec = None
-        if ctx.video:
-            episode, _ = ArmTargetsTask().episode(row_scenarios[video_i])
-            simulate(episode, scenario.common.duration_s, scenario.common.control_dt_s,
-                     ctx.out_dir / "video.mp4", scenario.common.video)
-            spec = episode.spec
-        else:
-            spec = ArmTargetsTask().episode(row_scenarios[video_i])[0].spec
+        if ctx.out_dir is not None:
+            files += write_tables(ctx.out_dir, sweep.rows, responses)
+            files += plots.plot_sweep(runs, [row_label(i, r) for i, r in enumerate(sweep.rows)], JOINTS, ctx.out_dir)
+            shown = video_row(scenario)
+            setup = ArmTargetsTask().setup(shown)
+            if ctx.video:
+                simulate(setup, shown, RunContext(out_dir=ctx.out_dir, video=True))
+            spec = setup.spec
         arrays_out: dict[str, NDArray[np.float64]] = {
             "time": runs[0]["time"],
             "qpos": np.stack([r["qpos"] for r in runs]),
@@ -162,7 +175,8 @@ class GainSweepTask:
             "gains": np.array([[r.kp, r.ki, r.kd] for r in sweep.rows]),
         }
         summary = f"{len(sweep.rows)} rows measured, {settled_rows} settled on every joint: see gain_sweep.md"
-        return TaskResult(metrics=metrics, arrays=arrays_out, spec=spec, files=files, summary=summary)
+        return TaskResult(metrics=metrics, arrays=arrays_out, spec=spec, files=files, summary=summary,
+                          sim_time_s=p.duration_s * len(sweep.rows))
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:

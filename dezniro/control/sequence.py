@@ -19,9 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from dezniro.interact.euler import rotation_from_rpy
-from dezniro.interact.ik import ArmIk
-from dezniro.interact.scene import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
+from dezniro.kinematics.euler import rotation_from_rpy
+from dezniro.kinematics.ik import ArmIk
+from dezniro.robots.denir import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
 
 Vec3 = tuple[float, float, float]
 FINGER_OPEN_M = 0.045  # each finger's travel: a 10 cm opening
@@ -106,7 +106,7 @@ def straight_move(
     s = np.linspace(0.0, 1.0, n + 1)
     q = q_full.copy()
     waypoints = [q[idx].copy()]
-    from dezniro.interact.euler import rpy_from_rotation
+    from dezniro.kinematics.euler import rpy_from_rotation
 
     for si in s[1:]:
         point = p0 + (p1 - p0) * si
@@ -126,7 +126,7 @@ def plan_sequence(
     Raises:
         UnreachablePose: a step's pose cannot be reached (the message names the step).
     """
-    from dezniro.interact.ik import UnreachablePose
+    from dezniro.kinematics.ik import UnreachablePose
 
     ik = ArmIk(model)
     q = q_start.copy()
@@ -168,59 +168,65 @@ def plan_sequence(
     return timelines, t_end, windows
 
 
-class SequenceController:
-    """Plays both arms' timelines: min-jerk joint references to the position servos, gripper targets.
+class ArmSequence:
+    """Plays one arm's timeline through its joint position servos (the ``left_arm`` or ``right_arm`` group).
 
     A MuJoCo position servo applies kp (ctrl − q) − kv q̇: its damping acts against the joint's velocity, so
     following a moving reference it lags by (kv / kp) q̇, and accelerating the arm costs a further M q̈ / kp.
     Commanding ctrl = q_ref + (kv q̇_ref + [M(q) q̈_ref]_arm) / kp turns it into the tracking law
-    kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref (gains from the model, M from MjData, read only).
+    kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref (gains from the model, M from MjData, read only). The arms
+    hang from a static torso, so the other arm's accelerations do not enter this arm's rows of M q̈.
     """
 
-    def __init__(self, timelines: dict[str, Timeline], q_home: dict[str, NDArray[np.float64]]) -> None:
-        self.timelines = timelines
+    def __init__(self, side: str, timeline: Timeline, q_home: NDArray[np.float64]) -> None:
+        self.side = side
+        self.timeline = timeline
         self.q_home = q_home
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self._out = np.zeros(model.nu)
-        self._arm_act = {side: [model.actuator(f"{side}/{n}").id for n in ARM_JOINTS] for side in ARMS}
-        self._finger_act = {side: [model.actuator(f"{side}/{n}").id for n in FINGERS] for side in ARMS}
+        act = [model.actuator(f"{self.side}/{n}").id for n in ARM_JOINTS]
+        for a in act:
+            if model.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_AFFINE or model.actuator_biasprm[a][1] == 0:
+                raise ValueError(f"ArmSequence drives joint position servos; {model.actuator(a).name} is not one")
         # position actuator: gainprm[0] = kp, biasprm = (0, -kp, -kv)
-        self._kp = {side: np.array([model.actuator_gainprm[a][0] for a in self._arm_act[side]]) for side in ARMS}
-        self._kv = {side: np.array([-model.actuator_biasprm[a][2] for a in self._arm_act[side]]) for side in ARMS}
-        self._dofs = {side: [int(model.jnt_dofadr[model.actuator_trnid[a][0]]) for a in self._arm_act[side]]
-                      for side in ARMS}
+        self._kp = np.array([model.actuator_gainprm[a][0] for a in act])
+        self._kv = np.array([-model.actuator_biasprm[a][2] for a in act])
+        self._dofs = [int(model.jnt_dofadr[model.actuator_trnid[a][0]]) for a in act]
         self._model = model
         self._qacc = np.zeros(model.nv)
         self._tau = np.zeros(model.nv)
 
-    def reference(
-        self, side: str, t: float
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def reference(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The arm's joint reference, velocity and acceleration at time t [rad, rad/s, rad/s²]."""
-        n = len(self.q_home[side])
-        q, qd, qdd = self.q_home[side], np.zeros(n), np.zeros(n)
-        for move in self.timelines[side].moves:
+        n = len(self.q_home)
+        q, qd, qdd = self.q_home, np.zeros(n), np.zeros(n)
+        for move in self.timeline.moves:
             if t < move.t0:
                 break
             q, qd, qdd = move.at(t)
         return q, qd, qdd
 
-    def __call__(self, data: mujoco.MjData) -> list[float]:
-        t = data.time
-        out = self._out
-        refs = {side: self.reference(side, t) for side in ARMS}
-        self._qacc[:] = 0.0
-        for side in ARMS:
-            self._qacc[self._dofs[side]] = refs[side][2]
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        q, qd, qdd = self.reference(data.time)
+        self._qacc[self._dofs] = qdd
         mujoco.mj_mulM(self._model, data, self._tau, self._qacc)
-        for side in ARMS:
-            q, qd, _ = refs[side]
-            lead = (self._kv[side] * qd + self._tau[self._dofs[side]]) / self._kp[side]
-            out[self._arm_act[side]] = q + lead
-            target = FINGER_OPEN_M
-            for t_cmd, value in self.timelines[side].gripper:
-                if t_cmd <= t + 1e-9:
-                    target = value
-            out[self._finger_act[side]] = target
-        return out.tolist()
+        return q + (self._kv * qd + self._tau[self._dofs]) / self._kp
+
+
+class GripperSequence:
+    """Plays one gripper's open and close commands (the ``left_gripper`` or ``right_gripper`` group)."""
+
+    def __init__(self, timeline: Timeline, n_fingers: int = len(FINGERS)) -> None:
+        self.timeline = timeline
+        self.n = n_fingers
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._out = np.zeros(self.n)
+
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        target = FINGER_OPEN_M
+        for t_cmd, value in self.timeline.gripper:
+            if t_cmd <= data.time + 1e-9:
+                target = value
+        self._out[:] = target
+        return self._out

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from dezniro.interact.sequence import StepConfig
+from dezniro.control.sequence import StepConfig
 
 
 @dataclass

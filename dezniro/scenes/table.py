@@ -10,15 +10,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.paths import ASSETS_DIR
+from dezniro.robots.denir import ARM_FILE, ARM_JOINTS, ARMS, FINGERS
 
-ARMS = ("left", "right")
-ARM_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
-FINGERS = ("finger_left", "finger_right")
 TABLE_TOP_Z_M = 0.775  # from the lab sheet
 CIRCLES_XY_M = {"blue": (0.75, 0.5), "red": (0.75, 0.0), "green": (0.75, -0.5)}  # from the lab sheet
 BRICK_HALF_HEIGHT_M = 0.125  # the lab's brick is 0.25 m tall
 SCENE_FILE = ASSETS_DIR / "denir" / "scene.xml"
-ARM_FILE = ASSETS_DIR / "denir" / "part.xml"
 
 
 @dataclass(frozen=True)
@@ -55,13 +52,3 @@ def home_qpos(model: mujoco.MjModel) -> NDArray[np.float64]:
             j = model.joint(f"{side}/{name}").id
             qpos[model.jnt_qposadr[j]] = key.qpos[arm.jnt_qposadr[j_arm]]
     return qpos
-
-
-def joint_qpos_indices(model: mujoco.MjModel, side: str) -> list[int]:
-    """qpos addresses of one arm's seven joints."""
-    return [int(model.jnt_qposadr[model.joint(f"{side}/{n}").id]) for n in ARM_JOINTS]
-
-
-def joint_dof_indices(model: mujoco.MjModel, side: str) -> list[int]:
-    """dof addresses of one arm's seven joints."""
-    return [int(model.jnt_dofadr[model.joint(f"{side}/{n}").id]) for n in ARM_JOINTS]

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.dh import DHRow, forward_kinematics
+from dezniro.kinematics.dh import DHRow, forward_kinematics
 from dezniro.errors import UnreachableError
 
 L0_M = 1.0  # base column height, from the lab sheet

@@ -1,0 +1,119 @@
+"""Controllers per actuator group: each group's controller returns only its group's command.
+
+A robot's actuators come in named groups (``base``, ``left_arm``, ``right_arm``, ``left_gripper``,
+``right_gripper``; the 3-link arm's ``arm``). A scenario names the controller of each group; a group without
+one holds where it started (``Hold``). ``grouped`` routes every group's command into ``ctrl``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.errors import ScenarioError
+from dezniro.names import resolve
+from dezniro.sim.loop import Controller
+
+Groups = Mapping[str, tuple[str, ...]]
+
+# A velocity servo holding a joint commands v = (q_hold - q) / HOLD_VELOCITY_TIME_S.
+HOLD_VELOCITY_TIME_S = 0.1
+# A torque motor holding a joint: gravity and Coriolis compensation (qfrc_bias) plus PD reaching the motor's
+# limit at HOLD_FULL_TORQUE_RAD of error, critically damped on the joint's own inertia.
+HOLD_FULL_TORQUE_RAD = 0.05
+
+
+def actuator_kind(model: mujoco.MjModel, actuator: int) -> str:
+    """``position`` (a servo on the joint angle), ``velocity`` (on its rate) or ``motor`` (a torque)."""
+    bias = int(model.actuator_biastype[actuator])
+    if bias == mujoco.mjtBias.mjBIAS_NONE:
+        return "motor"
+    if bias == mujoco.mjtBias.mjBIAS_AFFINE and model.actuator_biasprm[actuator][1] != 0.0:
+        return "position"
+    if bias == mujoco.mjtBias.mjBIAS_AFFINE:
+        return "velocity"
+    raise ValueError(f"actuator {actuator}: no hold law for bias type {bias}")
+
+
+class Hold:
+    """Holds a group's joints where they were at reset, whatever its actuators are.
+
+    Position servos get the reset angle as their target; velocity servos a rate that closes the error in
+    ``HOLD_VELOCITY_TIME_S``; torque motors MuJoCo's bias force (gravity, Coriolis) plus a PD law.
+    """
+
+    def __init__(self, actuators: Sequence[str]) -> None:
+        self.actuators = tuple(actuators)
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        ids = [resolve(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in self.actuators]
+        for a in ids:
+            if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+                raise ValueError(f"Hold: actuator {self.actuators[ids.index(a)]} does not drive a joint")
+        joints = [int(model.actuator_trnid[a][0]) for a in ids]
+        self._qadr = np.array([model.jnt_qposadr[j] for j in joints])
+        self._dadr = np.array([model.jnt_dofadr[j] for j in joints])
+        self._kinds = [actuator_kind(model, a) for a in ids]
+        self._gear = np.array([model.actuator_gear[a][0] for a in ids])
+        self._hold = data.qpos[self._qadr].copy()
+        force = np.array([abs(model.actuator_forcerange[a]).min() if model.actuator_forcelimited[a] else 100.0
+                          for a in ids])
+        self._kp = force / HOLD_FULL_TORQUE_RAD
+        inertia = np.array([data.qM[model.dof_Madr[d]] for d in self._dadr])
+        self._kd = 2.0 * np.sqrt(self._kp * inertia)
+        self._data_qpos, self._data_qvel, self._bias = data.qpos, data.qvel, data.qfrc_bias
+        self._out = np.zeros(len(ids))
+
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        q = self._data_qpos[self._qadr]
+        out = self._out
+        for i, kind in enumerate(self._kinds):
+            if kind == "position":
+                out[i] = self._hold[i]
+            elif kind == "velocity":
+                out[i] = (self._hold[i] - q[i]) / HOLD_VELOCITY_TIME_S
+            else:
+                dof = self._dadr[i]
+                tau = self._bias[dof] + self._kp[i] * (self._hold[i] - q[i]) - self._kd[i] * self._data_qvel[dof]
+                out[i] = tau / self._gear[i]
+        return out
+
+
+class GroupedController:
+    """Calls each group's controller and writes its command into that group's actuators."""
+
+    def __init__(self, groups: Groups, controllers: Mapping[str, Controller]) -> None:
+        unknown = sorted(set(controllers) - set(groups))
+        if unknown:
+            raise ScenarioError(f"no actuator group named '{unknown[0]}'; valid: {', '.join(groups)}")
+        self.groups = dict(groups)
+        self.controllers = {name: controllers.get(name) or Hold(acts) for name, acts in groups.items()}
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._routes = []
+        for name, acts in self.groups.items():
+            ids = np.array([resolve(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in acts], dtype=np.intp)
+            controller = self.controllers[name]
+            controller.reset(model, data)
+            self._routes.append((ids, controller))
+        self._out = np.zeros(model.nu)
+
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        out = self._out
+        for ids, controller in self._routes:
+            out[ids] = controller(data)
+        return out
+
+
+def grouped(groups: Groups, controllers: Mapping[str, Controller], model: mujoco.MjModel) -> Controller:
+    """One controller for the whole model. When a single group covers every actuator in id order, its
+    controller is returned as it is (no routing on the hot path); otherwise a GroupedController."""
+    if len(groups) == 1 and set(controllers) == set(groups):
+        (only,) = groups.values()
+        ids = [resolve(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in only]
+        if ids == list(range(model.nu)):
+            return next(iter(controllers.values()))
+    return GroupedController(groups, controllers)

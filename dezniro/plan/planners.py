@@ -1,0 +1,169 @@
+"""Every planner by kind: its section of a scenario file, its configuration, its metrics, and the call.
+
+A planner takes its configuration, the C-space, start and goal [m], the edge-check resolution [m] and a
+seeded generator, and returns a ``Plan``. Adding one is a config dataclass, a function and one row of
+``PLANNERS``; the plan task never branches on the kind.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.plan import potential, prm, rrt
+from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.paths import path_length
+
+Vec2 = tuple[float, float]
+PlanMetrics = dict[str, float | int | bool | str | None]
+
+
+@dataclass
+class Plan:
+    """A planner's output and what the plots need."""
+
+    path: NDArray[np.float64]
+    metrics: PlanMetrics
+    failure: str | None = None
+    hint: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class WaypointsConfig:
+    """Hand-placed waypoint sets between start and goal; the run reports each one's length and validity."""
+
+    sets: tuple[tuple[Vec2, ...], ...] = field(metadata={"min_len": 1})
+
+
+@dataclass(frozen=True)
+class PotentialConfig:
+    """Potential-field gains and limits (dezniro.plan.potential)."""
+
+    variant: potential.Variant
+    k_att: float = field(metadata={"gt": 0.0})
+    k_rep: float = field(metadata={"min": 0.0})
+    step_m: float = field(default=0.05, metadata={"gt": 0.0, "unit": "m"})
+    max_steps: int = field(default=5000, metadata={"min": 1})
+    influence_m: float = field(default=2.0, metadata={"gt": 0.0, "unit": "m"})
+    goal_tolerance_m: float = field(default=0.2, metadata={"gt": 0.0, "unit": "m"})
+    stall_window: int = field(default=40, metadata={"min": 2})
+    stall_distance_m: float = field(default=0.1, metadata={"gt": 0.0, "unit": "m"})
+
+
+@dataclass(frozen=True)
+class PrmConfig:
+    """PRM: samples drawn (pairs, for Gaussian sampling), edge length range [m]."""
+
+    samples: int = field(metadata={"min": 1})
+    min_dist_m: float = field(metadata={"min": 0.0, "unit": "m"})
+    max_dist_m: float = field(metadata={"gt": 0.0, "unit": "m"})
+    sampling: prm.Sampling = "uniform"
+    gaussian_sigma_m: float = field(default=0.5, metadata={"gt": 0.0, "unit": "m"})
+
+    def check(self) -> tuple[str, str] | None:
+        """min_dist must not exceed max_dist."""
+        if self.min_dist_m > self.max_dist_m:
+            return "min_dist_m", f"expected at most max_dist_m = {self.max_dist_m:g} m, got {self.min_dist_m:g}"
+        return None
+
+
+@dataclass(frozen=True)
+class RrtConfig:
+    """RRT-Connect step [m] and iteration limit."""
+
+    step_m: float = field(default=1.0, metadata={"gt": 0.0, "unit": "m"})
+    max_iterations: int = field(default=5000, metadata={"min": 1})
+
+
+Start = NDArray[np.float64]
+PlanFn = Callable[[Any, OccupancyMap, Start, Start, float, np.random.Generator], Plan]
+
+
+def plan_waypoints(c: WaypointsConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+                   rng: np.random.Generator) -> Plan:
+    """The shortest collision-free waypoint set, each set's length and validity measured."""
+    metrics: PlanMetrics = {}
+    best: NDArray[np.float64] | None = None
+    for i, points in enumerate(c.sets, start=1):
+        path = np.vstack([start, np.array(points, dtype=float).reshape(-1, 2), goal])
+        valid = bool(cspace.segments_free(path[:-1], path[1:], res).all())
+        metrics[f"set_{i}_length_m"] = path_length(path)
+        metrics[f"set_{i}_valid"] = valid
+        if valid and (best is None or path_length(path) < path_length(best)):
+            best = path
+    if best is None:
+        return Plan(np.zeros((0, 2)), metrics, "no waypoint set is collision-free in the C-space",
+                    "move the waypoints away from the dilated obstacles")
+    return Plan(best, metrics)
+
+
+def plan_potential(c: PotentialConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+                   rng: np.random.Generator) -> Plan:
+    """Descend the potential field from start; a stall, collision or step limit is a failure with where."""
+    params = potential.FieldParams(c.k_att, c.k_rep, c.variant, c.step_m, c.max_steps, c.influence_m,
+                                   c.goal_tolerance_m, c.stall_window, c.stall_distance_m)
+    fieldmap = potential.PotentialField(cspace, goal, params)
+    trajectory, outcome = fieldmap.descend(start)
+    end = trajectory[-1]
+    metrics: PlanMetrics = {"steps": len(trajectory) - 1, "end_x_m": float(end[0]), "end_y_m": float(end[1]),
+                            "outcome": outcome}
+    extra = {"field": fieldmap, "trajectory": trajectory}
+    if outcome != "goal":
+        what = {"stalled": "stalled in a local minimum", "collision": "ran into an obstacle",
+                "step_limit": "ran out of steps"}[outcome]
+        return Plan(np.zeros((0, 2)), metrics, f"the potential field {what} at ({end[0]:.2f}, {end[1]:.2f}) m",
+                    "change k_rep or influence_m, or use a sampling planner", extra)
+    return Plan(np.vstack([trajectory, goal]), metrics, extra=extra)
+
+
+def plan_prm(c: PrmConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+             rng: np.random.Generator) -> Plan:
+    """Sample, build the roadmap, query it with Dijkstra."""
+    samples = (prm.sample_uniform(cspace, c.samples, rng) if c.sampling == "uniform"
+               else prm.sample_gaussian(cspace, c.samples, c.gaussian_sigma_m, rng))
+    roadmap = prm.build_roadmap(cspace, samples.accepted, c.min_dist_m, c.max_dist_m, res)
+    result = prm.query(roadmap, cspace, start, goal)
+    metrics: PlanMetrics = {"samples_drawn": c.samples * (2 if c.sampling == "gaussian" else 1),
+                            "samples_accepted": len(samples.accepted), "roadmap_nodes": len(roadmap.nodes),
+                            "roadmap_edges": len(roadmap.edges)}
+    extra = {"samples": samples, "roadmap": roadmap}
+    if not len(result.path):
+        return Plan(np.zeros((0, 2)), metrics, "the roadmap does not connect start and goal",
+                    "draw more samples or raise max_dist_m", extra)
+    return Plan(result.path, metrics, extra=extra)
+
+
+def plan_rrt(c: RrtConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+             rng: np.random.Generator) -> Plan:
+    """Grow two trees until they meet."""
+    out = rrt.rrt_connect(cspace, start, goal, c.step_m, c.max_iterations, res, rng)
+    metrics: PlanMetrics = {"iterations": out.iterations, "tree_nodes": int(sum(len(t[0]) for t in out.trees))}
+    extra = {"trees": out.trees}
+    if not len(out.path):
+        return Plan(np.zeros((0, 2)), metrics, "the two trees did not meet",
+                    "raise rrt.max_iterations or rrt.step_m", extra)
+    return Plan(out.path, metrics, extra=extra)
+
+
+@dataclass(frozen=True)
+class PlannerKind:
+    """A planner: the scenario section holding its configuration, the call, and its own metrics."""
+
+    section: str
+    plan: PlanFn
+    metric_names: Callable[[Any], set[str]]
+
+
+PLANNERS: dict[str, PlannerKind] = {
+    "waypoints": PlannerKind("waypoints", plan_waypoints, lambda c: {
+        f"set_{i}_{m}" for i in range(1, len(c.sets) + 1) for m in ("length_m", "valid")}),
+    "potential": PlannerKind("potential", plan_potential, lambda c: {"steps", "end_x_m", "end_y_m", "outcome"}),
+    "prm": PlannerKind("prm", plan_prm, lambda c: {"samples_drawn", "samples_accepted", "roadmap_nodes",
+                                                    "roadmap_edges"}),
+    "rrt-connect": PlannerKind("rrt", plan_rrt, lambda c: {"iterations", "tree_nodes"}),
+}

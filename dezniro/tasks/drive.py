@@ -1,0 +1,157 @@
+"""The planning lab's drive (``task = "drive"``): plan (on a C-space with a safety margin), then drive
+DE NIRO's wheeled base along the path in MuJoCo with pure pursuit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro import plots
+from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
+from dezniro.errors import DezniroError, ModelError
+from dezniro.names import resolve, subtree_geoms
+from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.planners import Plan
+from dezniro.scenario import Scenario
+from dezniro.scenes.arena import add_arena
+from dezniro.scenes.asset import ModelConfig, build_spec
+from dezniro.sim.episode import Episode
+from dezniro.sim.observers import TrajectoryLogger
+from dezniro.sim.video import Marker
+from dezniro.tasks.base import Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, compile_checked, simulate
+from dezniro.tasks.plan import PlanParams, make_plan, plan_metric_names, plan_summary, validate_plan, write_path_csv
+
+DRIVE_METRICS = ("reached_goal", "goal_error_m", "time_to_goal_s", "base_obstacle_contacts", "duration_s",
+                 "driven_length_m")
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """Path following in MuJoCo: pure pursuit gains, and the margin the plan keeps from obstacles."""
+
+    lookahead_m: float = field(default=0.6, metadata={"gt": 0.0, "unit": "m"})
+    speed_m_s: float = field(default=0.6, metadata={"gt": 0.0, "unit": "m/s"})
+    goal_tolerance_m: float = field(default=0.15, metadata={"gt": 0.0, "unit": "m"})
+    safety_margin_m: float = field(default=0.25, metadata={"min": 0.0, "unit": "m"})
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriveParams(PlanParams, SimulationParams):
+    """A plan, then a drive."""
+
+    model: ModelConfig
+    drive: DriveConfig = DriveConfig()
+
+
+class NoPath(DezniroError):
+    """The planner found no path, so there is nothing to drive."""
+
+
+class DriveTask:
+    """``task = "drive"``."""
+
+    name: ClassVar[str] = "drive"
+    Params: ClassVar[type] = DriveParams
+
+    def validate(self, scenario: Scenario[DriveParams]) -> None:
+        p = scenario.params
+        validate_plan(p, scenario.source, p.drive.safety_margin_m)
+        try:
+            compile_checked(build_spec(p.model), scenario, p.control_dt_s)
+        except ModelError as err:
+            raise ModelError(f"{scenario.source}: key 'model': {err}") from err
+
+    def metric_names(self, scenario: Scenario[DriveParams]) -> set[str]:
+        return plan_metric_names(scenario.params) | set(DRIVE_METRICS)
+
+    def plan(self, scenario: Scenario[DriveParams]) -> tuple[Plan, OccupancyMap]:
+        """The path to drive, planned with the safety margin."""
+        p = scenario.params
+        return make_plan(p, scenario.source, scenario.seed, p.drive.safety_margin_m)
+
+    def setup(self, scenario: Scenario[DriveParams], planned: tuple[Plan, OccupancyMap] | None = None) -> Setup:
+        """The arena from the map, the base at the start facing the path, and the pure-pursuit controller."""
+        p = scenario.params
+        plan, grid = planned or self.plan(scenario)
+        path = plan.path
+        if not len(path):
+            raise NoPath(f"{scenario.source}: {plan.failure}: {plan.hint}")
+        spec = build_spec(p.model)
+        walls = add_arena(spec, grid)
+        model = compile_checked(spec, scenario, p.control_dt_s)
+        home = resolve(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        heading = path[1] - path[0] if len(path) > 1 else np.array([1.0, 0.0])
+        yaw = float(np.arctan2(heading[1], heading[0]))
+        start_qpos = model.key_qpos[home].copy()
+        start_qpos[0:2] = [float(path[0][0]), float(path[0][1])]
+        start_qpos[3:7] = [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+
+        def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
+            mujoco.mj_resetDataKeyframe(model, data, home)
+            data.qpos[:] = start_qpos
+
+        wheel = resolve(model, mujoco.mjtObj.mjOBJ_BODY, "wheel_left")
+        wheel_geom = resolve(model, mujoco.mjtObj.mjOBJ_GEOM, "wheel_left")
+        params = PursuitParams(
+            lookahead_m=p.drive.lookahead_m, speed_m_s=p.drive.speed_m_s, goal_tolerance_m=p.drive.goal_tolerance_m,
+            wheel_radius_m=float(model.geom_size[wheel_geom][0]), track_m=2 * abs(float(model.body_pos[wheel][1])),
+        )
+        controller = PurePursuit(path, params)
+        markers = path_markers(path)
+        base_geoms = subtree_geoms(model, "base")
+        wall_geoms = [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, w) for w in walls]
+        logger = TrajectoryLogger(sites=("base",), watch_contacts={"base_obstacle": (base_geoms, wall_geoms)})
+        episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
+                          groups={"base": ("wheel_left", "wheel_right")})
+        return Setup(spec, episode, controller, logger, lambda t: markers, extra={"plan": plan, "grid": grid})
+
+    def measure(self, scenario: Scenario[DriveParams], setup: Setup, arrays: Arrays) -> Metrics:
+        """The drive's metrics from the log, with the plan's."""
+        p = scenario.params
+        plan: Plan = setup.extra["plan"]
+        pos = arrays["pos/base"][:, :2]
+        dist = np.linalg.norm(pos - np.array(p.query.goal_m), axis=1)
+        inside = np.flatnonzero(dist <= p.drive.goal_tolerance_m)
+        arrays["target/path"] = plan.path
+        return {
+            **plan.metrics,
+            "reached_goal": bool(inside.size),
+            "goal_error_m": float(dist[-1]),
+            "time_to_goal_s": round(float(arrays["time"][inside[0]]), 9) if inside.size else None,
+            "base_obstacle_contacts": int(arrays["contacts/base_obstacle"].max()),
+            "duration_s": round(float(arrays["time"][-1]), 9),
+            "driven_length_m": float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()),
+        }
+
+    def run(self, scenario: Scenario[DriveParams], ctx: RunContext) -> TaskResult:
+        p = scenario.params
+        plan, original = self.plan(scenario)
+        files = plots.plot_plan(p, original, plan, ctx.out_dir) if ctx.out_dir is not None else []
+        if not len(plan.path):
+            metrics: Metrics = {**plan.metrics, **dict.fromkeys(DRIVE_METRICS)}
+            metrics.update({"reached_goal": False, "duration_s": 0.0})
+            return TaskResult(metrics=metrics, files=files, hint=f"{plan.failure}: {plan.hint}",
+                              summary=plan_summary(plan.metrics))
+        setup = self.setup(scenario, (plan, original))
+        arrays = simulate(setup, scenario, ctx)
+        m = self.measure(scenario, setup, arrays)
+        if ctx.out_dir is not None:
+            write_path_csv(ctx.out_dir / "path.csv", plan.path)
+            files.append("path.csv")
+            files += plots.plot_drive(original, plan.path, arrays["pos/base"][:, :2], ctx.out_dir)
+        drove = (f"; drove it: goal reached at {m['time_to_goal_s']} s, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
+                 f"{m['base_obstacle_contacts']} base-obstacle contacts")
+        return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=plan_summary(m) + drove,
+                          sim_time_s=p.duration_s)
+
+
+def path_markers(path: NDArray[np.float64]) -> list[Marker]:
+    """The path drawn in the video: blue segments and a green goal."""
+    out = [Marker(pos=(float(a[0]), float(a[1]), 0.02), to=(float(b[0]), float(b[1]), 0.02),
+                  radius_m=0.05, rgba=(0.1, 0.5, 1.0, 1.0)) for a, b in zip(path[:-1], path[1:])]
+    out.append(Marker(pos=(float(path[-1][0]), float(path[-1][1]), 0.05), radius_m=0.2, rgba=(0.1, 0.9, 0.2, 0.8)))
+    return out
