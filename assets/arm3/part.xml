@@ -15,7 +15,8 @@
         <geom group="2" contype="0" conaffinity="0" density="0" material="link"/>
       </default>
       <default class="collision">
-        <geom group="3" density="0"/>
+        <!-- the robot class of assets/README.md's collision scheme: contype 2, conaffinity 7 -->
+        <geom group="3" density="0" contype="2" conaffinity="7"/>
       </default>
     </default>
   </default>

@@ -22,7 +22,7 @@
 
   <worldbody>
     <light pos="0 0 5" dir="0 0 -1" directional="true"/>
-    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane"/>
+    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="1" conaffinity="6"/>
     <camera name="overview" pos="4.0 -4.6 2.6" xyaxes="0.755 0.656 0 -0.137 0.157 0.978"/>
     <camera name="side" pos="0 -6.5 1.5" xyaxes="1 0 0 0 0 1"/>
   </worldbody>

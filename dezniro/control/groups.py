@@ -62,7 +62,9 @@ class Hold:
         force = np.array([abs(model.actuator_forcerange[a]).min() if model.actuator_forcelimited[a] else 100.0
                           for a in ids])
         self._kp = force / HOLD_FULL_TORQUE_RAD
-        inertia = np.array([data.qM[model.dof_Madr[d]] for d in self._dadr])
+        full = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, full)
+        inertia = np.array([full[d, d] for d in self._dadr])
         self._kd = 2.0 * np.sqrt(self._kp * inertia)
         self._data_qpos, self._data_qvel, self._bias = data.qpos, data.qvel, data.qfrc_bias
         self._out = np.zeros(len(ids))

@@ -1,25 +1,86 @@
-"""DE NIRO's names: two Baxter-geometry arms, each with a parallel-jaw gripper, and their actuator groups."""
+"""DE NIRO, composed from its parts with MjSpec: wheeled base → torso → two arm mounts → two Baxter-geometry
+arms, each with a parallel-jaw gripper (``assets/denir/``).
+
+``attach`` adds the whole robot to a world spec at one of its frames. The base drives (``base = "wheeled"``,
+its free joint and wheel servos kept) or is fixed to the floor (``"fixed"``: as if on its brakes; the free
+joint, the wheel joints and their servos are removed). The arms get the scenario's actuator set.
+
+Names: ``base/…`` (``base/chassis``, ``base/wheel_left``), ``torso/…``, ``left/…`` and ``right/…``
+(``left/s0`` … ``left/w2``, ``left/tcp``, ``left/pad_left``). Actuator groups: ``base``, ``left_arm``,
+``left_gripper``, ``right_arm``, ``right_gripper``.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Literal
+
 import mujoco
+import numpy as np
+from numpy.typing import NDArray
 
 from dezniro.paths import ASSETS_DIR
+from dezniro.robots.actuators import ArmActuation, add_arm_actuators
 
 ARMS = ("left", "right")
 ARM_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 FINGERS = ("finger_left", "finger_right")
 PADS = ("pad_left", "pad_right")
-ARM_FILE = ASSETS_DIR / "denir" / "part.xml"
+WHEELS = ("wheel_left", "wheel_right")
+ARM_FILE = ASSETS_DIR / "denir" / "arm.xml"
+TORSO_FILE = ASSETS_DIR / "denir" / "torso.xml"
+BASE_FILE = ASSETS_DIR / "denir" / "base.xml"
+BASE_ROOT = "base/chassis"  # the base's root body; in the arena its free joint is "base/root"
+# Baxter's tucked arms, from Rethink's baxter_tools tuck_arms.py (left; the right mirrors s0, e0 and w0).
+TUCKED_LEFT = (-1.0, -2.07, 3.0, 2.55, 0.0, 0.01, 0.0)
+BaseMode = Literal["fixed", "wheeled"]
 
 
-def arm_groups() -> dict[str, tuple[str, ...]]:
-    """The actuator groups of the two arms: ``left_arm``, ``left_gripper``, ``right_arm``, ``right_gripper``."""
+@dataclass(frozen=True)
+class DenirConfig:
+    """The robot a scenario uses: the arms' actuator set and whether the base drives."""
+
+    arms: ArmActuation = "position"
+    base: BaseMode = "fixed"
+
+
+def attach(world: mujoco.MjSpec, frame: str, config: DenirConfig) -> dict[str, tuple[str, ...]]:
+    """Add DE NIRO to ``world`` at its frame ``frame``; returns the actuator groups."""
+    base = mujoco.MjSpec.from_file(str(BASE_FILE))
+    if config.base == "fixed":
+        for joint in list(base.joints):
+            base.delete(joint)
+        for act in list(base.actuators):
+            base.delete(act)
+        for key in list(base.keys):
+            base.delete(key)
+    world.attach(base, prefix="base/", frame=world.frame(frame))
+    world.attach(mujoco.MjSpec.from_file(str(TORSO_FILE)), prefix="torso/", frame=world.frame("base/torso_mount"))
+    for side in ARMS:
+        arm = mujoco.MjSpec.from_file(str(ARM_FILE))
+        add_arm_actuators(arm, config.arms)
+        for key in list(arm.keys):  # the arm's own keyframe does not fit the whole model: see home_qpos
+            arm.delete(key)
+        world.attach(arm, prefix=f"{side}/", frame=world.frame(f"torso/{side}_mount"))
+    for key in list(world.keys):
+        world.delete(key)
+    return groups(config)
+
+
+def groups(config: DenirConfig) -> dict[str, tuple[str, ...]]:
+    """The actuator groups: each arm, each gripper, and the base when it drives."""
     out: dict[str, tuple[str, ...]] = {}
+    if config.base == "wheeled":
+        out["base"] = tuple(f"base/{w}" for w in WHEELS)
     for side in ARMS:
         out[f"{side}_arm"] = tuple(f"{side}/{j}" for j in ARM_JOINTS)
         out[f"{side}_gripper"] = tuple(f"{side}/{f}" for f in FINGERS)
     return out
+
+
+def arm_groups() -> dict[str, tuple[str, ...]]:
+    """The arms' and grippers' groups (those of a fixed DE NIRO)."""
+    return groups(DenirConfig())
 
 
 def pad_geoms(side: str) -> tuple[str, ...]:
@@ -35,3 +96,27 @@ def joint_qpos_indices(model: mujoco.MjModel, side: str) -> list[int]:
 def joint_dof_indices(model: mujoco.MjModel, side: str) -> list[int]:
     """dof addresses of one arm's seven joints."""
     return [int(model.jnt_dofadr[model.joint(f"{side}/{n}").id]) for n in ARM_JOINTS]
+
+
+def tucked(side: str) -> tuple[float, ...]:
+    """Baxter's tucked pose for one arm [rad]."""
+    if side == "left":
+        return TUCKED_LEFT
+    s0, s1, e0, e1, w0, w1, w2 = TUCKED_LEFT
+    return (-s0, s1, -e0, e1, -w0, w1, w2)
+
+
+def arm_qpos(model: mujoco.MjModel, qpos: NDArray[np.float64], pose: str = "home") -> NDArray[np.float64]:
+    """``qpos`` with both arms in the arm file's ``home`` pose (Baxter's neutral, gripper open) or ``tucked``
+    (gripper open)."""
+    arm = mujoco.MjModel.from_xml_path(str(ARM_FILE))
+    key = arm.key("home")
+    out = qpos.copy()
+    for side in ARMS:
+        for k, name in enumerate((*ARM_JOINTS, *FINGERS)):
+            j_arm = mujoco.mj_name2id(arm, mujoco.mjtObj.mjOBJ_JOINT, name)
+            value = key.qpos[arm.jnt_qposadr[j_arm]]
+            if pose == "tucked" and k < len(ARM_JOINTS):
+                value = tucked(side)[k]
+            out[model.jnt_qposadr[model.joint(f"{side}/{name}").id]] = value
+    return out

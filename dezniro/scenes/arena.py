@@ -8,10 +8,15 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.paths import ASSETS_DIR
 from dezniro.plan.grid import OccupancyMap
+from dezniro.robots import denir
+from dezniro.robots.collision import set_class
+from dezniro.scenes.table import World
 
-WALL_HEIGHT_M = 0.6  # taller than the chassis (0.38 m), lower than the torso top so the camera sees the robot
+WALL_HEIGHT_M = 0.6  # taller than the chassis (0.38 m), lower than the arms so the camera sees the robot
 ARENA_PREFIX = "arena/"
+ARENA_FILE = ASSETS_DIR / "scenes" / "arena.xml"
 
 
 @dataclass(frozen=True)
@@ -65,8 +70,17 @@ def add_arena(spec: mujoco.MjSpec, grid: OccupancyMap) -> list[str]:
             size=[(x1 - x0) / 2, (y1 - y0) / 2, WALL_HEIGHT_M / 2],
             pos=[(x0 + x1) / 2, (y0 + y1) / 2, WALL_HEIGHT_M / 2],
             rgba=rgba,
-            contype=1,
-            conaffinity=1,
         )
+        set_class(spec.geom(name), "world")
+        spec.geom(name).group = 1  # one geom both seen and touched
         names.append(name)
     return names
+
+
+def build(grid: OccupancyMap) -> tuple[World, list[str]]:
+    """The arena: floor and cameras, the map's walls, and DE NIRO with its base driving; returns the world
+    and the wall geoms' names."""
+    spec = mujoco.MjSpec.from_file(str(ARENA_FILE))
+    groups = denir.attach(spec, "denir", denir.DenirConfig(arms="position", base="wheeled"))
+    walls = add_arena(spec, grid)
+    return World(spec, groups), walls

@@ -1,54 +1,35 @@
-"""Build the interaction lab's world: the table scene with the arm description attached twice."""
+"""The interaction lab's world: the table scene (``assets/scenes/table.xml``), DE NIRO fixed in front of it,
+and the scenario's objects."""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
-import numpy as np
-from numpy.typing import NDArray
 
 from dezniro.paths import ASSETS_DIR
-from dezniro.robots.denir import ARM_FILE, ARM_JOINTS, ARMS, FINGERS
+from dezniro.robots import denir
+from dezniro.scenes.objects import ObjectsConfig, add_objects
+from dezniro.sim.episode import WorldChange
 
 TABLE_TOP_Z_M = 0.775  # from the lab sheet
-CIRCLES_XY_M = {"blue": (0.75, 0.5), "red": (0.75, 0.0), "green": (0.75, -0.5)}  # from the lab sheet
-BRICK_HALF_HEIGHT_M = 0.125  # the lab's brick is 0.25 m tall
-SCENE_FILE = ASSETS_DIR / "denir" / "scene.xml"
+TABLE_FILE = ASSETS_DIR / "scenes" / "table.xml"
+SUPPORT_GEOM = "table_top"
+FLOOR_GEOM = "floor"
 
 
-@dataclass(frozen=True)
-class BrickPose:
-    """Where the brick starts: its centre on the table [m] and its yaw [rad]."""
+@dataclass
+class World:
+    """A built world: its spec (uncompiled), the robot's actuator groups, and the world's timed changes."""
 
-    x_m: float
-    y_m: float
-    yaw_rad: float = 0.0
-
-
-def build_spec(brick: BrickPose) -> mujoco.MjSpec:
-    """The scene with ``left/`` and ``right/`` arms attached at their mounts and the brick placed."""
-    spec = mujoco.MjSpec.from_file(str(SCENE_FILE))
-    for side in ARMS:
-        arm = mujoco.MjSpec.from_file(str(ARM_FILE))
-        spec.attach(arm, prefix=f"{side}/", frame=spec.frame(f"{side}_mount"))
-    body = spec.body("brick")
-    body.pos = [brick.x_m, brick.y_m, TABLE_TOP_Z_M + BRICK_HALF_HEIGHT_M]
-    body.quat = [math.cos(brick.yaw_rad / 2), 0.0, 0.0, math.sin(brick.yaw_rad / 2)]
-    for key in list(spec.keys):  # the attached files' keyframes do not fit the whole model
-        spec.delete(key)
-    return spec
+    spec: mujoco.MjSpec
+    groups: dict[str, tuple[str, ...]]
+    changes: list[WorldChange] = field(default_factory=list)
 
 
-def home_qpos(model: mujoco.MjModel) -> NDArray[np.float64]:
-    """qpos with both arms in the arm file's ``home`` pose and the brick where the spec put it."""
-    arm = mujoco.MjModel.from_xml_path(str(ARM_FILE))
-    key = arm.key("home")
-    qpos = model.qpos0.copy()
-    for side in ARMS:
-        for name in (*ARM_JOINTS, *FINGERS):
-            j_arm = mujoco.mj_name2id(arm, mujoco.mjtObj.mjOBJ_JOINT, name)
-            j = model.joint(f"{side}/{name}").id
-            qpos[model.jnt_qposadr[j]] = key.qpos[arm.jnt_qposadr[j_arm]]
-    return qpos
+def build(robot: denir.DenirConfig, objects: ObjectsConfig) -> World:
+    """The table scene with DE NIRO (its base fixed) and the objects."""
+    spec = mujoco.MjSpec.from_file(str(TABLE_FILE))
+    groups = denir.attach(spec, "denir", robot)
+    changes = add_objects(spec, objects)
+    return World(spec, groups, changes)

@@ -1,5 +1,6 @@
-"""The planning lab's drive (``task = "drive"``): plan (on a C-space with a safety margin), then drive
-DE NIRO's wheeled base along the path in MuJoCo with pure pursuit."""
+"""The planning lab's drive (``task = "drive"``): plan (on a C-space with a safety margin), then drive the
+whole DE NIRO (wheeled base, torso, both arms tucked and held by their servos) along the path in MuJoCo with
+pure pursuit."""
 
 from __future__ import annotations
 
@@ -11,19 +12,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
+from dezniro.control.groups import GroupedController
 from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
-from dezniro.errors import DezniroError, ModelError
+from dezniro.errors import DezniroError
 from dezniro.names import resolve, subtree_geoms
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.planners import Plan
 from dezniro.scenario import Scenario
-from dezniro.scenes.arena import add_arena
-from dezniro.scenes.asset import ModelConfig, build_spec
+from dezniro.robots.denir import BASE_ROOT, arm_qpos
+from dezniro.scenes import arena
 from dezniro.sim.episode import Episode
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import Marker
 from dezniro.tasks.base import Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, compile_checked, simulate
-from dezniro.tasks.plan import PlanParams, make_plan, plan_metric_names, plan_summary, validate_plan, write_path_csv
+from dezniro.tasks.plan import PlanParams, cspace_of, make_plan, plan_metric_names, plan_summary, validate_plan, write_path_csv
 
 DRIVE_METRICS = ("reached_goal", "goal_error_m", "time_to_goal_s", "base_obstacle_contacts", "duration_s",
                  "driven_length_m")
@@ -43,7 +45,6 @@ class DriveConfig:
 class DriveParams(PlanParams, SimulationParams):
     """A plan, then a drive."""
 
-    model: ModelConfig
     drive: DriveConfig = DriveConfig()
 
 
@@ -60,10 +61,8 @@ class DriveTask:
     def validate(self, scenario: Scenario[DriveParams]) -> None:
         p = scenario.params
         validate_plan(p, scenario.source, p.drive.safety_margin_m)
-        try:
-            compile_checked(build_spec(p.model), scenario, p.control_dt_s)
-        except ModelError as err:
-            raise ModelError(f"{scenario.source}: key 'model': {err}") from err
+        world, _ = arena.build(cspace_of(p, scenario.source)[0])
+        compile_checked(world.spec, scenario, p.control_dt_s)
 
     def metric_names(self, scenario: Scenario[DriveParams]) -> set[str]:
         return plan_metric_names(scenario.params) | set(DRIVE_METRICS)
@@ -80,40 +79,41 @@ class DriveTask:
         path = plan.path
         if not len(path):
             raise NoPath(f"{scenario.source}: {plan.failure}: {plan.hint}")
-        spec = build_spec(p.model)
-        walls = add_arena(spec, grid)
+        world, walls = arena.build(grid)
+        spec = world.spec
         model = compile_checked(spec, scenario, p.control_dt_s)
-        home = resolve(model, mujoco.mjtObj.mjOBJ_KEY, "home")
         heading = path[1] - path[0] if len(path) > 1 else np.array([1.0, 0.0])
         yaw = float(np.arctan2(heading[1], heading[0]))
-        start_qpos = model.key_qpos[home].copy()
-        start_qpos[0:2] = [float(path[0][0]), float(path[0][1])]
-        start_qpos[3:7] = [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+        root = model.body(BASE_ROOT).jntadr[0]
+        qadr = int(model.jnt_qposadr[root])
+        start_qpos = arm_qpos(model, model.qpos0, "tucked")
+        start_qpos[qadr:qadr + 2] = [float(path[0][0]), float(path[0][1])]
+        start_qpos[qadr + 3:qadr + 7] = [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
-            mujoco.mj_resetDataKeyframe(model, data, home)
             data.qpos[:] = start_qpos
 
-        wheel = resolve(model, mujoco.mjtObj.mjOBJ_BODY, "wheel_left")
-        wheel_geom = resolve(model, mujoco.mjtObj.mjOBJ_GEOM, "wheel_left")
+        wheel = resolve(model, mujoco.mjtObj.mjOBJ_BODY, "base/wheel_left")
+        wheel_geom = resolve(model, mujoco.mjtObj.mjOBJ_GEOM, "base/wheel_left")
         params = PursuitParams(
             lookahead_m=p.drive.lookahead_m, speed_m_s=p.drive.speed_m_s, goal_tolerance_m=p.drive.goal_tolerance_m,
             wheel_radius_m=float(model.geom_size[wheel_geom][0]), track_m=2 * abs(float(model.body_pos[wheel][1])),
         )
-        controller = PurePursuit(path, params)
+        controllers = {"base": PurePursuit(path, params, joint="base/root")}  # every other group holds
         markers = path_markers(path)
-        base_geoms = subtree_geoms(model, "base")
+        robot_geoms = subtree_geoms(model, BASE_ROOT)  # the base and everything it carries
         wall_geoms = [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, w) for w in walls]
-        logger = TrajectoryLogger(sites=("base",), watch_contacts={"base_obstacle": (base_geoms, wall_geoms)})
+        logger = TrajectoryLogger(sites=("base/center",), watch_contacts={"base_obstacle": (robot_geoms, wall_geoms)})
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
-                          groups={"base": ("wheel_left", "wheel_right")})
-        return Setup(spec, episode, controller, logger, lambda t: markers, extra={"plan": plan, "grid": grid})
+                          groups=world.groups)
+        return Setup(spec, episode, GroupedController(world.groups, controllers), logger, lambda t: markers,
+                     extra={"plan": plan, "grid": grid})
 
     def measure(self, scenario: Scenario[DriveParams], setup: Setup, arrays: Arrays) -> Metrics:
         """The drive's metrics from the log, with the plan's."""
         p = scenario.params
         plan: Plan = setup.extra["plan"]
-        pos = arrays["pos/base"][:, :2]
+        pos = arrays["pos/base/center"][:, :2]
         dist = np.linalg.norm(pos - np.array(p.query.goal_m), axis=1)
         inside = np.flatnonzero(dist <= p.drive.goal_tolerance_m)
         arrays["target/path"] = plan.path
@@ -142,7 +142,7 @@ class DriveTask:
         if ctx.out_dir is not None:
             write_path_csv(ctx.out_dir / "path.csv", plan.path)
             files.append("path.csv")
-            files += plots.plot_drive(original, plan.path, arrays["pos/base"][:, :2], ctx.out_dir)
+            files += plots.plot_drive(original, plan.path, arrays["pos/base/center"][:, :2], ctx.out_dir)
         drove = (f"; drove it: goal reached at {m['time_to_goal_s']} s, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
                  f"{m['base_obstacle_contacts']} base-obstacle contacts")
         return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=plan_summary(m) + drove,

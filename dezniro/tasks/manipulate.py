@@ -8,7 +8,6 @@ MuJoCo's contacts and the brick's pose (``dezniro.metrics.manipulation``).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
@@ -18,64 +17,76 @@ import numpy as np
 
 from dezniro.control.groups import GroupedController
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, plan_sequence
-from dezniro.errors import ScenarioError
+from dezniro.errors import ModelError, ScenarioError
 from dezniro.kinematics.ik import UnreachablePose
 from dezniro.metrics import manipulation
-from dezniro.names import compile_spec, resolve, subtree_geoms
-from dezniro.robots.denir import ARM_JOINTS, ARMS, arm_groups, joint_qpos_indices, pad_geoms
+from dezniro.names import compile_spec, names, resolve, subtree_geoms
+from dezniro.robots.actuators import ArmActuation
+from dezniro.robots.denir import ARM_JOINTS, ARMS, DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
-from dezniro.scenes.table import CIRCLES_XY_M, BrickPose, build_spec, home_qpos
+from dezniro.scenes import table
+from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, SpongeConfig, WallConfig, start_pose
 from dezniro.sim.episode import Episode
 from dezniro.sim.loop import Controller
 from dezniro.sim.observers import TrajectoryLogger
-from dezniro.tasks.base import Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, simulate
+from dezniro.tasks.base import (
+    Arrays,
+    Metrics,
+    RunContext,
+    Setup,
+    SimulationParams,
+    TaskResult,
+    compile_checked,
+    simulate,
+)
 
 ArmController = Literal["sequence", "hold"]
 
 
 @dataclass(frozen=True)
-class BrickConfig:
-    """Where the brick starts, and the seeded perturbation of its pose (uniform in ±perturb)."""
+class GoalConfig:
+    """Which object must end where: a site of the world (the lab's circles are ``circle_blue``,
+    ``circle_red``, ``circle_green``), and how many times it is meant to be put down on the table (the metric
+    ``placements_as_planned`` says whether ``landings`` equals it)."""
 
-    start: Literal["blue", "red", "green"] = "blue"
-    perturb_xy_m: float = field(default=0.01, metadata={"min": 0.0, "max": 0.05, "unit": "m"})
-    perturb_yaw_deg: float = field(default=5.0, metadata={"min": 0.0, "max": 45.0, "unit": "deg"})
+    target: str
+    object: str = "brick"
+    placements: int = field(default=1, metadata={"min": 1, "max": 100})
 
 
 @dataclass(frozen=True)
-class GoalConfig:
-    """Where the brick must end, and how many times it is meant to be put down on the table (the metric
-    ``landings`` must equal it)."""
+class TableRobotConfig:
+    """DE NIRO at the table (its base fixed): the arms' actuator set."""
 
-    circle: Literal["blue", "red", "green"]
-    placements: int = field(default=1, metadata={"min": 1, "max": 100})
+    arms: ArmActuation = "position"
 
 
 @dataclass(frozen=True, kw_only=True)
 class ManipulateParams(SimulationParams):
-    """The manipulation task's keys. ``controllers`` names each actuator group's controller: ``sequence``
-    (play this arm's steps; the default) or ``hold`` (stay where it starts)."""
+    """The manipulation task's keys: the robot, the objects, the goal, the steps, and each actuator group's
+    controller: ``sequence`` (play this arm's steps; the default) or ``hold`` (stay where it starts)."""
 
     goal: GoalConfig
     steps: tuple[StepConfig, ...] = field(metadata={"min_len": 1})
-    brick: BrickConfig = BrickConfig()
+    denir: TableRobotConfig = TableRobotConfig()
+    bricks: tuple[BrickConfig, ...] = ()
+    walls: tuple[WallConfig, ...] = ()
+    sponges: tuple[SpongeConfig, ...] = ()
+    spheres: tuple[SphereConfig, ...] = ()
     controllers: dict[str, ArmController] = field(default_factory=dict)
 
+    def objects(self) -> ObjectsConfig:
+        """The objects to build."""
+        return ObjectsConfig(self.bricks, self.walls, self.sponges, self.spheres)
 
-def brick_pose(p: ManipulateParams, seed: int) -> BrickPose:
-    """The brick's start pose: its circle's centre, perturbed by the seed (seed 0: unperturbed)."""
-    x, y = CIRCLES_XY_M[p.brick.start]
-    if seed == 0:
-        return BrickPose(x, y, 0.0)
-    rng = np.random.default_rng(seed)
-    dx, dy = rng.uniform(-p.brick.perturb_xy_m, p.brick.perturb_xy_m, 2)
-    yaw = math.radians(float(rng.uniform(-p.brick.perturb_yaw_deg, p.brick.perturb_yaw_deg)))
-    return BrickPose(x + float(dx), y + float(dy), yaw)
+    def robot(self) -> DenirConfig:
+        """DE NIRO as this task builds it."""
+        return DenirConfig(arms=self.denir.arms, base="fixed")
 
 
-def probes() -> manipulation.Probes:
-    """What the manipulation metrics watch in this world."""
-    return manipulation.Probes(object="brick", support="table_top", floor="floor",
+def probes(p: ManipulateParams) -> manipulation.Probes:
+    """What the manipulation metrics watch in this world: the goal's object, the table, the pads."""
+    return manipulation.Probes(object=p.goal.object, support=table.SUPPORT_GEOM, floor=table.FLOOR_GEOM,
                                grippers={side: pad_geoms(side) for side in ARMS})
 
 
@@ -87,18 +98,40 @@ class ManipulateTask:
 
     def validate(self, scenario: Scenario[ManipulateParams]) -> None:
         p = scenario.params
-        groups = arm_groups()
+        src = scenario.source
+        groups = table.build(p.robot(), ObjectsConfig()).groups
         for group in p.controllers:
             if group not in groups:
-                raise ScenarioError(f"{scenario.source}: key 'controllers.{group}': no such actuator group; "
+                raise ScenarioError(f"{src}: key 'controllers.{group}': no such actuator group; "
                                     f"valid: {', '.join(groups)}")
+        free = [o.name for o in (*p.bricks, *p.sponges)]
+        names_seen = p.objects().names()
+        dupes = sorted({n for n in names_seen if names_seen.count(n) > 1})
+        if dupes:
+            raise ScenarioError(f"{src}: key 'bricks': two objects are named '{dupes[0]}'")
+        if p.goal.object not in free:
+            raise ScenarioError(f"{src}: key 'goal.object': '{p.goal.object}' is not a brick or sponge of the file; "
+                                f"valid: {', '.join(free) or '(none: add a [[bricks]] table)'}")
         for i, step in enumerate(p.steps):
-            group = f"{step.arm}_gripper" if step.gripper else f"{step.arm}_arm"
             if step.xyz_m is None and step.gripper is None:
                 continue
+            group = f"{step.arm}_gripper" if step.gripper else f"{step.arm}_arm"
             if p.controllers.get(group, "sequence") != "sequence":
-                raise ScenarioError(f"{scenario.source}: key 'steps[{i}].arm': the {group} group holds "
+                raise ScenarioError(f"{src}: key 'steps[{i}].arm': the {group} group holds "
                                     f"(controllers.{group} = 'hold'), so this step would never run")
+            if group.endswith("_arm") and p.denir.arms != "position":
+                raise ScenarioError(f"{src}: key 'denir.arms': the steps play through joint position servos, "
+                                    f"not {p.denir.arms} actuators; set controllers.{group} = 'hold' or use "
+                                    "'position'")
+        world = table.build(p.robot(), p.objects())
+        try:
+            model = compile_spec(world.spec)
+        except ModelError as err:
+            raise ModelError(f"{src}: the objects do not build: {err}") from err
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, p.goal.target) < 0:
+            valid = ", ".join(n for n in names(model, mujoco.mjtObj.mjOBJ_SITE) if n.startswith("circle"))
+            raise ScenarioError(f"{src}: key 'goal.target': no site named '{p.goal.target}'; the table's: {valid}")
+        compile_checked(world.spec, scenario, p.control_dt_s)
 
     def metric_names(self, scenario: Scenario[ManipulateParams]) -> set[str]:
         names = {
@@ -117,22 +150,22 @@ class ManipulateTask:
             UnreachablePose: a step's pose cannot be reached (nothing has moved).
         """
         p = scenario.params
-        spec = build_spec(brick_pose(p, scenario.seed))
-        model = compile_spec(spec)
-        q_start = home_qpos(model)
+        world = table.build(p.robot(), p.objects())
+        model = compile_spec(world.spec)
+        q_arms = arm_qpos(model, model.qpos0)
         scratch = mujoco.MjData(model)
-        scratch.qpos[:] = q_start
+        scratch.qpos[:] = q_arms
         mujoco.mj_forward(model, scratch)
+        target_xy = scratch.site(p.goal.target).xpos[:2].copy()
         timelines, t_end, _ = plan_sequence(model, scratch.qpos.copy(), p.steps)
-        groups = arm_groups()
         controllers: dict[str, Controller] = {}
         for side in ARMS:
             if p.controllers.get(f"{side}_arm", "sequence") == "sequence":
                 controllers[f"{side}_arm"] = ArmSequence(side, timelines[side],
-                                                         q_start[joint_qpos_indices(model, side)].copy())
+                                                         q_arms[joint_qpos_indices(model, side)].copy())
             if p.controllers.get(f"{side}_gripper", "sequence") == "sequence":
                 controllers[f"{side}_gripper"] = GripperSequence(timelines[side])
-        probe = probes()
+        probe = probes(p)
         geom = {name: [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, name)] for pair in probe.watch().values()
                 for name in pair}
         arms = {side: subtree_geoms(model, f"{side}/s0") for side in ARMS}
@@ -140,21 +173,29 @@ class ManipulateTask:
             key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
         watch["arm_arm"] = (arms["left"], arms["right"])
         watch["arm_table"] = (arms["left"] + arms["right"], geom[probe.support])
+        free = {o.name: o for o in (*p.bricks, *p.sponges)}
+        free_qpos = {name: int(model.jnt_qposadr[model.joint(name).id]) for name in free}
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
-            data.qpos[:] = q_start
+            data.qpos[:] = q_arms
+            for name, obj in free.items():
+                pos, quat = start_pose(obj, seed)
+                a = free_qpos[name]
+                data.qpos[a:a + 3] = pos
+                data.qpos[a + 3:a + 7] = quat
 
-        logger = TrajectoryLogger(sites=("brick", "left/tcp", "right/tcp"), bodies=("brick",),
+        logger = TrajectoryLogger(sites=(p.goal.object, "left/tcp", "right/tcp"), bodies=(p.goal.object,),
                                   watch_contacts=watch, actuator_forces=True)
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
-                          groups=groups)
-        return Setup(spec, episode, GroupedController(groups, controllers), logger, extra={"t_end": t_end})
+                          changes=world.changes, groups=world.groups)
+        return Setup(world.spec, episode, GroupedController(world.groups, controllers), logger,
+                     extra={"t_end": t_end, "target_xy": target_xy})
 
     def measure(self, scenario: Scenario[ManipulateParams], setup: Setup, arrays: Arrays) -> Metrics:
-        """The task metrics from the logged contacts, the brick's pose and the actuator forces."""
+        """The task metrics from the logged contacts, the object's pose and the actuator forces."""
         p = scenario.params
         model = setup.episode.model
-        metrics: Metrics = dict(manipulation.measure(arrays, probes(), CIRCLES_XY_M[p.goal.circle], p.control_dt_s))
+        metrics: Metrics = dict(manipulation.measure(arrays, probes(p), setup.extra["target_xy"], p.control_dt_s))
         metrics["arm_arm_contacts"] = int(arrays["contacts/arm_arm"].max())
         metrics["arm_table_contacts"] = int(arrays["contacts/arm_table"].max())
         metrics["sequence_s"] = round(float(setup.extra["t_end"]), 9)
@@ -178,7 +219,7 @@ class ManipulateTask:
             return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
         arrays = simulate(setup, scenario, ctx)
         metrics = self.measure(scenario, setup, arrays)
-        summary = (f"brick ends {float(metrics['brick_target_error_m']) * 100:.1f} cm from {p.goal.circle}, "  # type: ignore[arg-type]
+        summary = (f"{p.goal.object} ends {float(metrics['brick_target_error_m']) * 100:.1f} cm from {p.goal.target}, "  # type: ignore[arg-type]
                    f"tilted {float(metrics['brick_tilt_deg']):.1f}°; lifts {metrics['lifts']}, "  # type: ignore[arg-type]
                    f"landings {metrics['landings']}; arm contacts {metrics['arm_arm_contacts']} arm-arm, "
                    f"{metrics['arm_table_contacts']} arm-table")

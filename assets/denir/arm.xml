@@ -1,9 +1,10 @@
 <!--
-  One DE NIRO arm for the interaction lab: Baxter's 7-DOF geometry (joints s0 s1 e0 e1 w0 w1 w2) and a
-  parallel-jaw gripper. The base frame is the S0 joint frame (z = the S0 axis). Each body's frame is the
-  DH frame whose z axis is that body's joint, so body poses are the fixed part of the standard-DH rows
-  Rz(theta offset) Tz(d) Tx(a) Rx(alpha). The scene builder attaches this file twice, as left/ and right/.
-  Every number and its source: README.md.
+  One DE NIRO arm: Baxter's 7-DOF geometry (joints s0 s1 e0 e1 w0 w1 w2) and a parallel-jaw gripper. The base
+  frame is the S0 joint frame (z = the S0 axis). Each body's frame is the DH frame whose z axis is that body's
+  joint, so body poses are the fixed part of the standard-DH rows Rz(theta offset) Tz(d) Tx(a) Rx(alpha).
+  The arm's actuators are not in this file: dezniro/robots/actuators.py adds one set (joint position servos,
+  joint velocity servos or torque motors) and the gripper's position servos, and dezniro/robots/denir.py
+  attaches the arm twice, as left/ and right/, at the torso's mounts. Every number and its source: README.md.
 -->
 <mujoco model="denir_arm">
   <compiler angle="radian" autolimits="true"/>
@@ -11,24 +12,20 @@
   <default>
     <default class="denir_arm">
       <joint type="hinge" axis="0 0 1" armature="0.05" damping="0.5" actuatorgravcomp="true"/>
-      <!-- Joint position servos; gravity is compensated by the actuators (gravcomp), within forcerange. -->
-      <position kp="2000" kv="100" inheritrange="1" forcerange="-50 50"/>
       <default class="wrist">
         <joint armature="0.02" damping="0.2"/>
-        <position kp="500" kv="20" inheritrange="1" forcerange="-15 15"/>
       </default>
       <default class="visual">
         <geom group="2" contype="0" conaffinity="0" density="0" material="arm"/>
       </default>
       <default class="collision">
-        <!-- contype 2 / conaffinity 3: arms touch each other, the table, the torso and the brick -->
-        <geom group="3" density="0" contype="2" conaffinity="3"/>
+        <!-- the robot class of assets/README.md's collision scheme: contype 2, conaffinity 7 -->
+        <geom group="3" density="0" contype="2" conaffinity="7"/>
       </default>
       <default class="finger">
         <joint type="slide" axis="0 1 0" range="0 0.045" armature="0.01" damping="5" actuatorgravcomp="true"/>
-        <position kp="600" kv="30" ctrlrange="0 0.045" forcerange="-40 40"/>
         <default class="pad">
-          <geom type="box" size="0.012 0.006 0.03" density="0" group="3" contype="2" conaffinity="3"
+          <geom type="box" size="0.012 0.006 0.03" density="0" group="3" contype="2" conaffinity="7"
             friction="1.5 0.02 0.001" condim="4" solref="0.004 1" solimp="0.95 0.99 0.001" priority="1"/>
         </default>
       </default>
@@ -106,20 +103,8 @@
     </body>
   </worldbody>
 
-  <actuator>
-    <position name="s0" joint="s0" class="denir_arm"/>
-    <position name="s1" joint="s1" class="denir_arm"/>
-    <position name="e0" joint="e0" class="denir_arm"/>
-    <position name="e1" joint="e1" class="denir_arm"/>
-    <position name="w0" joint="w0" class="wrist"/>
-    <position name="w1" joint="w1" class="wrist"/>
-    <position name="w2" joint="w2" class="wrist"/>
-    <position name="finger_left" joint="finger_left" class="finger"/>
-    <position name="finger_right" joint="finger_right" class="finger"/>
-  </actuator>
-
   <keyframe>
     <!-- Baxter's "neutral" pose, gripper open -->
-    <key name="home" qpos="0 -0.55 0 0.75 0 1.26 0 0.045 0.045" ctrl="0 -0.55 0 0.75 0 1.26 0 0.045 0.045"/>
+    <key name="home" qpos="0 -0.55 0 0.75 0 1.26 0 0.045 0.045"/>
   </keyframe>
 </mujoco>

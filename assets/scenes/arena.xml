@@ -1,6 +1,9 @@
-<mujoco model="denir_base scene">
+<!--
+  The planning lab's arena: the floor, a light and the cameras. The walls come from the occupancy map
+  (dezniro/scenes/arena.py) and DE NIRO is attached in code at the frame "denir", its base driving.
+-->
+<mujoco model="denir_arena">
   <compiler angle="radian" autolimits="true"/>
-  <include file="part.xml"/>
 
   <!-- 2 ms physics step, the base controller runs at 50 Hz (every 10 steps) -->
   <option timestep="0.002" integrator="implicitfast"/>
@@ -21,7 +24,9 @@
 
   <worldbody>
     <light pos="0 0 20" dir="0 0 -1" directional="true"/>
-    <geom name="floor" size="0 0 0.05" type="plane" material="floor" contype="1" conaffinity="1"/>
+    <!-- the world class of assets/README.md's collision scheme: contype 1, conaffinity 6 -->
+    <geom name="floor" size="0 0 0.05" type="plane" material="floor" contype="1" conaffinity="6"/>
+    <frame name="denir"/>
     <!-- the lab's map is 20.2 m square centred on the origin: fovy = 2 atan(10.6 / 27) = 42.9 deg -->
     <camera name="top_down" pos="0 0 27" xyaxes="1 0 0 0 1 0" fovy="42.9"/>
     <camera name="follow" mode="trackcom" pos="-4 -4 5" xyaxes="0.707 -0.707 0 0.4 0.4 0.82"/>

@@ -1,6 +1,8 @@
 <!--
-  DE NIRO's wheeled base for the planning lab: a round differential-drive chassis, 1.0 m across, carrying
-  the torso (the two arms are not on it yet). Numbers and their origin: README.md.
+  DE NIRO's wheeled base: a round differential-drive chassis, 1.0 m across, two driven wheels and two ball
+  casters, with the torso mount on top. dezniro/robots/denir.py attaches it as base/ and the torso at
+  torso_mount; in the table scenes it is fixed to the floor (free joint and wheel joints removed, as if on its
+  brakes), in the planning arena it drives. Numbers and their origin: README.md.
 -->
 <mujoco model="denir_base">
   <compiler angle="radian" autolimits="true"/>
@@ -13,7 +15,8 @@
         <geom group="2" contype="0" conaffinity="0" density="0"/>
       </default>
       <default class="collision">
-        <geom group="3" density="0" contype="1" conaffinity="1"/>
+        <!-- the robot class of assets/README.md's collision scheme: contype 2, conaffinity 7 -->
+        <geom group="3" density="0" contype="2" conaffinity="7"/>
         <default class="wheel">
           <geom type="cylinder" size="0.1 0.025" friction="1.2 0.01 0.001"/>
         </default>
@@ -27,25 +30,24 @@
 
   <asset>
     <material name="chassis" rgba="0.15 0.15 0.18 1"/>
-    <material name="torso" rgba="0.8 0.1 0.1 1"/>
     <material name="wheel" rgba="0.05 0.05 0.05 1"/>
     <material name="marker" rgba="1 0.9 0.1 1"/>
   </asset>
 
   <worldbody>
     <!-- base frame: on the floor, between the wheel contact points, x forward -->
-    <body name="base" childclass="denir_base">
-      <freejoint name="base"/>
-      <inertial pos="0 0 0.25" mass="60" diaginertia="4.2 4.2 5.6"/>
+    <body name="chassis" childclass="denir_base">
+      <freejoint name="root"/>
+      <inertial pos="0 0 0.24" mass="45" diaginertia="3.1 3.1 5.6"/>
       <geom name="chassis" class="collision" type="cylinder" size="0.5 0.14" pos="0 0 0.24"/>
       <geom class="visual" type="cylinder" size="0.5 0.14" pos="0 0 0.24" material="chassis"/>
-      <geom class="visual" type="box" size="0.18 0.28 0.45" pos="0 0 0.83" material="torso"/>
-      <geom name="torso" class="collision" type="box" size="0.18 0.28 0.45" pos="0 0 0.83"/>
-      <!-- a heading marker on top, so the top-down video shows which way it faces -->
-      <geom class="visual" type="box" size="0.2 0.03 0.01" pos="0.25 0 1.29" material="marker"/>
+      <!-- a heading marker on the front of the chassis, so the top-down video shows which way it faces -->
+      <geom class="visual" type="box" size="0.1 0.03 0.005" pos="0.35 0 0.385" material="marker"/>
       <geom name="caster_front" class="caster" pos="0.38 0 0.04"/>
       <geom name="caster_rear" class="caster" pos="-0.38 0 0.04"/>
-      <site name="base" pos="0 0 0" size="0.02"/>
+      <site name="center" pos="0 0 0" size="0.02"/>
+      <!-- the torso's frame: 0.93 m above the floor, where Baxter's torso frame stands on its pedestal -->
+      <frame name="torso_mount" pos="0 0 0.93"/>
       <body name="wheel_left" pos="0 0.3 0.1">
         <joint name="wheel_left" type="hinge" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="2" diaginertia="0.0053 0.01 0.0053"/>
