@@ -1,0 +1,146 @@
+"""dm_env environments over the same episode the run loop steps, through dm_control's ``rl.control``.
+
+``control.Environment`` owns a ``Physics`` made from our compiled model (``Physics.from_model``), and our
+``EpisodeTask`` adapts the scenario's episode to dm_control's ``control.Task``:
+
+- ``initialize_episode``: the episode's ``reset(seed)`` on the Physics' data (the scenario's initial state);
+- ``before_step``: the episode's ``apply(action)``: due world changes, ``ctrl = action``, the observers;
+- the Physics steps with ``legacy_step``: ``mj_step2``, ``mj_step`` for the remaining substeps, ``mj_step1``,
+  the very sequence of ``Episode.step``, so a scripted controller driven through the environment gives the
+  trajectory of ``run-scenario`` to the bit (a test checks it);
+- action spec: every actuator, in id order, within its control range, named ``<group>/<actuator>``;
+- observations: each actuator group's joint positions and velocities, and the position of every site the
+  task logs (``site/<name>``);
+- reward: sparse, at the last step: 1.0 if every success criterion of the scenario holds on the metrics
+  measured from the episode's log (the same measurement as ``run-scenario``), else 0.0; the metrics are
+  then in ``EpisodeTask.metrics``. A sweep's environment steps the run its video shows (one episode), whose
+  arm metrics its sweep criteria do not name: its reward is 0.
+- time limit: the scenario's ``duration_s`` (the episode ends after its last tick).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+from dm_control.mujoco import Physics
+from dm_control.mujoco.wrapper import MjModel as WrappedModel
+from dm_control.rl import control
+from dm_env import specs
+
+from dezniro.errors import ScenarioError
+from dezniro.scenario import Scenario
+from dezniro.sim.episode import check_health
+from dezniro.tasks import load as load_scenario
+from dezniro.tasks import simulated
+from dezniro.tasks.base import Metrics, Setup, SimulatedTask
+
+
+class EpisodePhysics(Physics):  # type: ignore[misc]
+    """dm_control's Physics with its legacy step (``mj_step2``, ``mj_step`` for the rest, ``mj_step1``) written
+    without the per-step warning context: the episode checks the state every 50 ticks and at the end, as the
+    run loop does, and raises SimulationDiverged (the check costs ~25 µs a step in Python otherwise)."""
+
+    def step(self, nstep: int = 1) -> None:
+        model, data = self.model.ptr, self.data.ptr
+        mujoco.mj_step2(model, data)
+        if nstep > 1:
+            mujoco.mj_step(model, data, nstep - 1)
+        mujoco.mj_step1(model, data)
+
+
+class EpisodeTask(control.Task):  # type: ignore[misc]
+    """A scenario's episode as a dm_control task (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario[Any], task: SimulatedTask[Any], setup: Setup, seed: int = 0) -> None:
+        self.scenario = scenario
+        self.task = task
+        self.setup = setup
+        self.seed = seed
+        self.metrics: Metrics | None = None
+        model = setup.episode.model
+        self._groups = setup.episode.groups
+        self._act_ids = {g: [model.actuator(a).id for a in acts] for g, acts in self._groups.items()}
+        self._qadr = {g: np.array([model.jnt_qposadr[model.actuator_trnid[a][0]] for a in ids], dtype=np.intp)
+                      for g, ids in self._act_ids.items()}
+        self._dadr = {g: np.array([model.jnt_dofadr[model.actuator_trnid[a][0]] for a in ids], dtype=np.intp)
+                      for g, ids in self._act_ids.items()}
+        self._sites = [(name, model.site(name).id) for name in setup.logger.site_names]
+        names = [""] * model.nu
+        for g, ids in self._act_ids.items():
+            for a in ids:
+                names[a] = f"{g}/{model.actuator(a).name}"
+        lo, hi = model.actuator_ctrlrange.T.copy()
+        unlimited = ~model.actuator_ctrllimited.astype(bool)
+        lo[unlimited], hi[unlimited] = -np.inf, np.inf
+        self._action_spec = specs.BoundedArray((model.nu,), np.float64, lo, hi, name="\t".join(names))
+
+    def initialize_episode(self, physics: Physics) -> None:
+        self.metrics = None
+        episode = self.setup.episode
+        episode.data = physics.data.ptr
+        episode.reset(self.seed)
+
+    def before_step(self, action: Any, physics: Physics) -> None:
+        self.setup.episode.apply(action)
+
+    def after_step(self, physics: Physics) -> None:
+        episode = self.setup.episode
+        episode.tick += 1
+        if episode.done:
+            episode.finish()
+            arrays = self.setup.logger.arrays()
+            self.metrics = self.task.measure(self.scenario, self.setup, arrays)
+        elif not episode.tick % 50:
+            check_health(episode.data)
+
+    def action_spec(self, physics: Physics) -> specs.BoundedArray:
+        return self._action_spec
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict[str, np.ndarray]:
+        data = self.setup.episode.data
+        obs: collections.OrderedDict[str, np.ndarray] = collections.OrderedDict()
+        qpos, qvel, xpos = data.qpos, data.qvel, data.site_xpos
+        for g in self._groups:
+            obs[f"{g}/qpos"] = qpos.take(self._qadr[g])
+            obs[f"{g}/qvel"] = qvel.take(self._dadr[g])
+        for name, sid in self._sites:
+            obs[f"site/{name}"] = xpos[sid].copy()
+        return obs
+
+    def get_reward(self, physics: Physics) -> float:
+        if self.metrics is None:
+            return 0.0
+        failures = [c.failure(self.metrics.get(c.metric)) for c in self.scenario.common.success]
+        return 1.0 if not any(failures) else 0.0
+
+    def get_termination(self, physics: Physics) -> float | None:
+        return 1.0 if self.setup.episode.done else None
+
+    def observation_spec(self, physics: Physics) -> collections.OrderedDict[str, specs.Array]:
+        return collections.OrderedDict(
+            (k, specs.Array(v.shape, v.dtype, name=k)) for k, v in self.get_observation(physics).items())
+
+
+def make(scenario: Scenario[Any], seed: int | None = None) -> control.Environment:
+    """The environment of a loaded scenario (its seed unless another is given)."""
+    task = simulated(scenario)
+    if task is None:
+        raise ScenarioError(f"{scenario.source}: task '{scenario.common.task}' does not simulate: no environment")
+    setup = task.setup(scenario)
+    physics = EpisodePhysics.from_model(WrappedModel(setup.episode.model))
+    episode_task = EpisodeTask(scenario, task, setup, scenario.seed if seed is None else seed)
+    return control.Environment(physics, episode_task, n_sub_steps=setup.episode.substeps, legacy_step=True)
+
+
+def load(name_or_path: str, overrides: Sequence[str] = (), seed: int | None = None) -> control.Environment:
+    """Read a scenario file (a shipped name or a path, with ``--set`` style overrides) as an environment."""
+    return make(load_scenario(name_or_path, overrides), seed)
+
+
+def model_of(env: control.Environment) -> mujoco.MjModel:
+    """The compiled model an environment steps."""
+    return env.physics.model.ptr
