@@ -1,9 +1,12 @@
 """Benchmarks for `make bench`: ratios measured within one run, so a noisy shared machine cancels out.
 
-1. Step loop overhead: our loop (controller + trajectory logger) against raw ``mj_step`` on the same model
-   and the same state, interleaved A/B/A/B, medians reported.
-2. Sim time over wall time of every scenario, headless (simulation and metrics; no plots, no files).
-3. Video cost per frame: our recorder (render + hand-off to the x264 process) against bare
+1. Step loop overhead: our run loop over the episode (controller + trajectory logger) against raw ``mj_step``
+   replaying the same controls on the same model from the same state, and against the previous loop (the
+   first platform's ``loop.run``, kept here verbatim as the reference), interleaved, medians reported.
+2. Sim time over wall time of every scenario that simulates, headless, through the same task interface.
+3. The dm_env environment's cost per step against the plain episode on the same scenario, scripted
+   controller, same work (the episode's measurement at its end included in both).
+4. Video cost per frame: our recorder (render + hand-off to the x264 process) against bare
    ``mujoco.Renderer`` update_scene + render at the same settings.
 
 Writes a JSON file and prints a Markdown table for the README.
@@ -12,7 +15,6 @@ Writes a JSON file and prints a Markdown table for the README.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
@@ -21,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,49 +31,79 @@ import dezniro  # noqa: F401  (chooses the GL backend before mujoco loads)
 import mujoco
 import numpy as np
 
+from dezniro import envs
 from dezniro.io import write_json_atomic
 from dezniro.runner import execute
-from dezniro.sim.episode import simulate
-from dezniro.scenario import load, scenario_files
+from dezniro.scenario import scenario_files
 from dezniro.sim import loop
-from dezniro.sim.observers import TrajectoryLogger
+from dezniro.sim.episode import HEALTH_CHECK_TICKS, check_health
 from dezniro.sim.video import VideoRecorder, make_renderer
-from dezniro.tasks.arm import ArmTargetsTask
-from dezniro.tasks.gain_sweep import row_scenario, simulate_rows
-from dezniro.tasks.manipulate import ManipulateTask
-from dezniro.tasks.plan import DriveTask, PlanTask
+from dezniro.tasks import load, simulated, task_of
+from dezniro.tasks.base import HEADLESS, Setup, simulate
+from dezniro.tasks.plan import make_plan
 
 REPEATS = 7
 
 
-def _episode(sc):  # type: ignore[no-untyped-def]
-    if sc.common.task == "manipulate":
-        return ManipulateTask().episode(sc)[0]
-    return ArmTargetsTask().episode(sc)[0]
+def previous_loop(model: mujoco.MjModel, data: mujoco.MjData, controller: Any, observers: Sequence[Any],
+                  n_ticks: int, n_sub: int) -> None:
+    """The first platform's step loop (``loop.run`` before the episode existed), as the speed reference."""
+    ctrl = data.ctrl
+    step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+    rest = n_sub - 1
+    for chunk in range(0, n_ticks, HEALTH_CHECK_TICKS):
+        for _ in range(min(HEALTH_CHECK_TICKS, n_ticks - chunk)):
+            step1(model, data)
+            ctrl[:] = controller(data)
+            for obs in observers:
+                obs(data)
+            step2(model, data)
+            if rest:
+                step(model, data, rest)
+        check_health(data)
+    step1(model, data)
+    check_health(data)
+    for obs in observers:
+        obs(data)
+
+
+def _fresh(name: str) -> tuple[Any, Setup]:
+    sc = load(name)
+    task = simulated(sc)
+    assert task is not None
+    return sc, task.setup(sc)
 
 
 def bench_step_loop(name: str) -> dict[str, float]:
-    """Per-tick cost of our loop against a bare Python loop of mj_step replaying the same controls.
+    """Per-tick cost of our loop, of the previous loop, and of bare mj_step replaying the same controls.
 
-    The raw loop replays the controls our run logged, from the same start state, so both integrate the
+    The raw loop replays the controls our run logged, from the same start state, so all three integrate the
     very same trajectory (the same contacts, the same solver work); the final states are checked equal.
     """
-    sc = load(name)
-    n_ticks = round(sc.common.duration_s / sc.common.control_dt_s)
-    ours, raw = [], []
-    for _ in range(REPEATS if sc.common.task != "manipulate" else 3):
-        episode = _episode(sc)
-        logger = TrajectoryLogger(sites=episode.log_sites)
+    sc, setup = _fresh(name)
+    n_ticks = setup.episode.n_ticks
+    ours, prev, raw = [], [], []
+    for _ in range(REPEATS if n_ticks > 5000 else 3):
+        sc, setup = _fresh(name)
         t0 = time.perf_counter()
-        loop.run(episode.model, episode.data, episode.controller, [logger], sc.common.duration_s,
-                 sc.common.control_dt_s)
+        loop.run(setup.episode, setup.controller, sc.seed)
         ours.append((time.perf_counter() - t0) / n_ticks)
-        final = episode.data.qpos.copy()
-        controls = list(logger.field("ctrl")[:n_ticks].copy())
+        final = setup.episode.data.qpos.copy()
+        controls = list(setup.logger.field("ctrl")[:n_ticks].copy())
 
-        episode = _episode(sc)
-        m, d = episode.model, episode.data
-        n_sub = loop.substeps(m, sc.common.control_dt_s)
+        sc, setup = _fresh(name)
+        ep = setup.episode
+        t0 = time.perf_counter()  # the same work as loop.run: initial state, resets, ticks, final observation
+        ep.reset(sc.seed)
+        setup.controller.reset(ep.model, ep.data)
+        previous_loop(ep.model, ep.data, setup.controller, ep.observers, n_ticks, ep.substeps)
+        prev.append((time.perf_counter() - t0) / n_ticks)
+        assert np.array_equal(ep.data.qpos, final), "the previous loop must integrate the same trajectory"
+
+        sc, setup = _fresh(name)
+        ep = setup.episode
+        ep.reset(sc.seed)
+        m, d, n_sub = ep.model, ep.data, ep.substeps
         step, ctrl = mujoco.mj_step, d.ctrl
         t0 = time.perf_counter()
         for u in controls:
@@ -78,39 +111,54 @@ def bench_step_loop(name: str) -> dict[str, float]:
             step(m, d, n_sub)
         raw.append((time.perf_counter() - t0) / n_ticks)
         assert np.array_equal(d.qpos, final), "the raw replay must integrate the same trajectory"
-    o, r = statistics.median(ours), statistics.median(raw)
-    ratios = [a / b for a, b in zip(ours, raw)]
-    return {"ours_us_per_tick": o * 1e6, "raw_mj_step_us_per_tick": r * 1e6,
-            "ratio_vs_mj_step": statistics.median(ratios)}
+    o, p, r = statistics.median(ours), statistics.median(prev), statistics.median(raw)
+    return {"ours_us_per_tick": o * 1e6, "previous_loop_us_per_tick": p * 1e6, "raw_mj_step_us_per_tick": r * 1e6,
+            "ratio_vs_mj_step": statistics.median([a / b for a, b in zip(ours, raw)]),
+            "previous_ratio_vs_mj_step": statistics.median([a / b for a, b in zip(prev, raw)]),
+            "ratio_vs_previous_loop": statistics.median([a / b for a, b in zip(ours, prev)])}
+
+
+def bench_env(name: str) -> dict[str, float]:
+    """The dm_env environment's cost per step against the plain episode, on the same scripted controller."""
+    plain, env_t = [], []
+    for _ in range(3):
+        sc, setup = _fresh(name)
+        task = simulated(sc)
+        assert task is not None
+        t0 = time.perf_counter()
+        arrays = simulate(setup, sc, HEADLESS)
+        task.measure(sc, setup, arrays)
+        plain.append((time.perf_counter() - t0) / setup.episode.n_ticks)
+
+        env = envs.load(name)
+        et = env.task
+        t0 = time.perf_counter()
+        ts = env.reset()
+        controller, data = et.setup.controller, et.setup.episode.data
+        controller.reset(et.setup.episode.model, data)
+        n = 0
+        while not ts.last():
+            ts = env.step(controller(data))
+            n += 1
+        env_t.append((time.perf_counter() - t0) / n)
+    p, e = statistics.median(plain), statistics.median(env_t)
+    return {"plain_us_per_step": p * 1e6, "env_us_per_step": e * 1e6, "ratio": e / p,
+            "fixed_cost_us_per_step": (e - p) * 1e6}
 
 
 def bench_realtime() -> dict[str, dict[str, float]]:
     """Sim seconds per wall second of every scenario that simulates, headless (planning included for drive)."""
     out: dict[str, dict[str, float]] = {}
-    jobs = os.cpu_count() or 1
     for name in scenario_files():
         sc = load(name)
-        if sc.common.task == "plan":
+        if simulated(sc) is None:
             continue  # no physics
-        walls = []
-        for _ in range(5 if sc.common.task not in ("drive", "manipulate") else 3):
+        walls, sim = [], 0.0
+        for _ in range(3 if name.startswith(("drive", "brick", "pick")) else 5):
             t0 = time.perf_counter()
-            if sc.common.task == "arm-targets":
-                ArmTargetsTask().measure(sc, None)
-                sim = sc.common.duration_s
-            elif sc.common.task == "drive":
-                DriveTask().measure(sc, None)
-                sim = sc.common.duration_s
-            elif sc.common.task == "manipulate":
-                episode = ManipulateTask().episode(sc)[0]
-                simulate(episode, sc.common.duration_s, sc.common.control_dt_s)
-                sim = sc.common.duration_s
-            else:
-                rows = [row_scenario(sc, row) for row in sc.params.sweep.rows]
-                simulate_rows(rows, jobs)
-                sim = sc.common.duration_s * len(rows)
+            sim = task_of(sc).run(sc, HEADLESS).sim_time_s
             walls.append(time.perf_counter() - t0)
-        wall = min(walls)  # best of 5: the run's own cost, least disturbed by the shared machine
+        wall = min(walls)  # best of N: the run's own cost, least disturbed by the shared machine
         out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}
     return out
 
@@ -121,11 +169,9 @@ def bench_planning() -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
     for name in ("plan-prm", "plan-prm-gaussian", "plan-rrt-connect"):
         sc = load(name)
-        task = PlanTask()
         times, lengths = [], []
         for seed in range(5):
-            sc_seed = dataclasses.replace(sc, common=dataclasses.replace(sc.common, seed=seed))
-            plan, _, _ = task.plan(sc_seed)
+            plan, _ = make_plan(sc.params, sc.source, seed, 0.0)
             times.append(float(plan.metrics["planning_wall_s"]))  # type: ignore[arg-type]
             lengths.append(float(plan.metrics["path_length_m"] or float("nan")))  # type: ignore[arg-type]
         out[name] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths)}
@@ -157,13 +203,13 @@ def bench_robustness(name: str = "brick-pass", seeds: int = 20) -> dict[str, Any
 
 def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, Any]:
     """Recorder cost per frame against bare update_scene + render at the same settings and states."""
-    sc = load(name)
-    episode = _episode(sc)
-    m, d = episode.model, episode.data
+    sc, setup = _fresh(name)
+    setup.episode.reset(sc.seed)
+    m, d = setup.episode.model, setup.episode.data
     rng = np.random.default_rng(0)
     states = np.tile(d.qpos, (frames, 1)) + rng.uniform(-0.3, 0.3, (frames, m.nq))
-    renderer = make_renderer(m, sc.common.video)
-    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, sc.common.video.camera)
+    renderer = make_renderer(m, sc.params.video)
+    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, sc.params.video.camera)
     bare, ours = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(3):
@@ -175,13 +221,13 @@ def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, Any]:
                 renderer.render()
             bare.append((time.perf_counter() - t0) / frames)
 
-            rec = VideoRecorder(Path(tmp) / f"v{rep}.mp4", sc.common.video)
+            rec = VideoRecorder(Path(tmp) / f"v{rep}.mp4", sc.params.video)
             d.time = 0.0
             rec.reset(m, d, frames)
             t0 = time.perf_counter()
             for i, q in enumerate(states):
                 d.qpos[:] = q
-                d.time = i / sc.common.video.fps
+                d.time = i / sc.params.video.fps
                 mujoco.mj_kinematics(m, d)
                 rec(d)
             ours.append((time.perf_counter() - t0) / frames)
@@ -189,7 +235,7 @@ def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, Any]:
             rec.finish()  # the encoder's flush is not a per-frame cost
     renderer.close()
     b, o = statistics.median(bare), statistics.median(ours)
-    v = sc.common.video
+    v = sc.params.video
     return {"bare_ms_per_frame": b * 1e3, "recorder_ms_per_frame": o * 1e3, "ratio": o / b,
             "settings": f"{v.width}x{v.height}, shadows {v.shadows}, reflections {v.reflections}"}
 
@@ -203,6 +249,8 @@ def main() -> int:
                    f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
         "step_loop_arm_pid": bench_step_loop("arm-pid"),
         "step_loop_brick_pass": bench_step_loop("brick-pass"),
+        "env_arm_pid": bench_env("arm-pid"),
+        "env_brick_pass": bench_env("brick-pass"),
         "realtime": bench_realtime(),
         "robustness_brick_pass": bench_robustness(),
         "planning": bench_planning(),
@@ -216,10 +264,16 @@ def main() -> int:
     print(f"machine: {results['machine']}\n")
     print("| measure | ours | reference | ratio | target |")
     print("|---|---|---|---|---|")
-    print(f"| step loop, arm-pid headless (µs/tick) | {s['ours_us_per_tick']:.2f} | raw mj_step "
-          f"{s['raw_mj_step_us_per_tick']:.2f} | {s['ratio_vs_mj_step']:.2f}x | ≤ 1.5x |")
-    print(f"| step loop, brick-pass headless (µs/tick) | {s2['ours_us_per_tick']:.2f} | raw mj_step "
-          f"{s2['raw_mj_step_us_per_tick']:.2f} | {s2['ratio_vs_mj_step']:.2f}x | ≤ 3x |")
+    for label, r in (("arm-pid", s), ("brick-pass", s2)):
+        print(f"| step loop, {label} headless (µs/tick) | {r['ours_us_per_tick']:.2f} | raw mj_step "
+              f"{r['raw_mj_step_us_per_tick']:.2f} | {r['ratio_vs_mj_step']:.2f}x | |")
+        print(f"| step loop, {label}, against the previous loop (µs/tick) | {r['ours_us_per_tick']:.2f} | previous "
+              f"{r['previous_loop_us_per_tick']:.2f} ({r['previous_ratio_vs_mj_step']:.2f}x raw) | "
+              f"{r['ratio_vs_previous_loop']:.3f}x | ≤ 1.05x |")
+    for label in ("arm_pid", "brick_pass"):
+        e = results[f"env_{label}"]
+        print(f"| dm_env step, {label.replace('_', '-')} (µs/step) | {e['env_us_per_step']:.1f} | plain episode "
+              f"{e['plain_us_per_step']:.1f} | {e['ratio']:.2f}x | ≤ 1.3x |")
     print(f"| video, arm-pid, {v['settings']} (ms/frame) | {v['recorder_ms_per_frame']:.1f} | bare render "
           f"{v['bare_ms_per_frame']:.1f} | {v['ratio']:.2f}x | ≤ 1.15x |")
     print(f"| video, brick-pass, {v2['settings']} (ms/frame) | {v2['recorder_ms_per_frame']:.1f} | bare render "

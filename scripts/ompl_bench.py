@@ -14,7 +14,7 @@ import time
 
 import dezniro  # noqa: F401
 from dezniro.plan.grid import dilate, load_map
-from dezniro.scenario import load
+from dezniro.tasks import load
 from dezniro.tasks.plan import map_path
 
 

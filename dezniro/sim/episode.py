@@ -110,8 +110,10 @@ class Episode:
         self.changes = sorted(changes, key=lambda c: c.time_s)
         self.groups = dict(groups) if groups is not None else {"all": tuple(_actuator_names(model))}
         self._initial_state = initial_state
-        self.tick = 0
+        self._tick = 0
+        self._pending: list[WorldChange] = []
         self.seed = 0
+        self._bind_step()
 
     @property
     def done(self) -> bool:
@@ -125,17 +127,18 @@ class Episode:
         if self._initial_state is not None:
             self._initial_state(model, data, seed)
         self.seed = seed
-        self.tick = 0
+        self._tick = 0
         self._pending = list(self.changes)
         self._next_change_s = self._pending[0].time_s if self._pending else math.inf
         mujoco.mj_step1(model, data)
         for obs in self.observers:
             obs.reset(model, data, self.n_ticks + 1)
+        self._bind_step()
 
     def apply(self, command: Sequence[float] | np.ndarray) -> None:
         """The first half of a tick: due world changes, the command into ``ctrl``, the observers."""
         data = self.data
-        if data.time + 1e-9 >= self._next_change_s:
+        if self._pending and data.time + 1e-9 >= self._next_change_s:
             self._apply_changes()
         data.ctrl[:] = command
         for obs in self.observers:
@@ -153,20 +156,53 @@ class Episode:
             check_health(data)
 
     def step(self, command: Sequence[float] | np.ndarray) -> None:
-        """One control tick (``apply`` then ``advance``, written out: this is the hot path)."""
-        data, model = self.data, self.model
-        if data.time + 1e-9 >= self._next_change_s:
-            self._apply_changes()
-        data.ctrl[:] = command
-        for obs in self.observers:
-            obs(data)
-        mujoco.mj_step2(model, data)
-        if self.substeps > 1:
-            mujoco.mj_step(model, data, self.substeps - 1)
-        mujoco.mj_step1(model, data)
-        self.tick += 1
-        if not self.tick % HEALTH_CHECK_TICKS:
-            check_health(data)
+        """One control tick: ``apply`` then ``advance``. ``reset`` replaces this with the same work bound to
+        local names (``_bind_step``): it is the hot path, and attribute lookups cost as much as the arm's PID."""
+        self.apply(command)
+        self.advance()
+
+    def _bind_step(self) -> None:
+        model, data, ctrl = self.model, self.data, self.data.ctrl
+        observers = tuple(self.observers)
+        step1, step2, mj_step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+        rest = self.substeps - 1
+        episode = self
+        tick = self._tick
+        has_changes = bool(self._pending)
+
+        def step(command: Sequence[float] | np.ndarray) -> None:
+            nonlocal tick
+            if has_changes and episode._pending and data.time + 1e-9 >= episode._next_change_s:
+                episode._apply_changes()
+            ctrl[:] = command
+            for obs in observers:
+                obs(data)
+            step2(model, data)
+            if rest:
+                mj_step(model, data, rest)
+            step1(model, data)
+            tick += 1
+            if not tick % HEALTH_CHECK_TICKS:
+                check_health(data)
+
+        def ticks() -> int:
+            return tick
+
+        def set_ticks(value: int) -> None:
+            nonlocal tick
+            tick = value
+
+        self.step = step  # type: ignore[method-assign]
+        self._ticks, self._set_ticks = ticks, set_ticks
+
+    @property
+    def tick(self) -> int:
+        """Control ticks run since the reset."""
+        return self._ticks()
+
+    @tick.setter
+    def tick(self, value: int) -> None:
+        self._set_ticks(value)
 
     def finish(self) -> None:
         """After the last tick: check the state and show it to the observers, the last command still applied."""
