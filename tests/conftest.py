@@ -40,7 +40,7 @@ def random_control_check() -> Callable[..., None]:
 def run_twice(tmp_path: Path) -> Callable[[str], tuple[Path, Path]]:
     """Run a scenario headless into two fresh folders; returns them."""
     from dezniro import runner
-    from dezniro.scenario import load
+    from dezniro.tasks import load
 
     def go(name: str) -> tuple[Path, Path]:
         outs = (tmp_path / "a", tmp_path / "b")

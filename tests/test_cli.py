@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dezniro import cli, runner
-from dezniro.scenario import load
+from dezniro.tasks import load
 
 EXE = [sys.executable, "-m", "dezniro.cli"]
 

@@ -45,7 +45,7 @@ def test_rpy_at_gimbal_lock_still_reproduces_the_rotation():
 
 
 def test_arm_model_matches_baxter_dh():
-    model = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "denir" / "part.xml"))
+    model = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "denir" / "arm.xml"))
     data = mujoco.MjData(model)
     flange = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "flange")
     lo, hi = model.jnt_range[:7].T
@@ -61,7 +61,11 @@ def test_arm_model_matches_baxter_dh():
 
 
 def test_joint_limits_and_torques_are_baxters():
-    model = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "denir" / "part.xml"))
+    from dezniro.robots.actuators import add_arm_actuators
+
+    spec = mujoco.MjSpec.from_file(str(ASSETS_DIR / "denir" / "arm.xml"))
+    add_arm_actuators(spec, "position")
+    model = spec.compile()
     expected = {"s0": (-1.7016, 1.7016), "s1": (-2.147, 1.047), "e0": (-3.0542, 3.0542), "e1": (-0.05, 2.618),
                 "w0": (-3.059, 3.059), "w1": (-1.5707, 2.094), "w2": (-3.059, 3.059)}
     for name, (lo, hi) in expected.items():

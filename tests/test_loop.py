@@ -1,4 +1,5 @@
-"""The step loop: timing from the model, derived quantities up to date for controllers, divergence stops."""
+"""The episode and the run loop: timing from the model, derived quantities up to date for controllers,
+divergence stops, world changes at their time, and stepping from outside equals the loop."""
 
 import math
 
@@ -6,10 +7,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from dezniro.kinematics.arm3 import Arm3
 from dezniro.errors import ScenarioError, SimulationDiverged
+from dezniro.kinematics.arm3 import Arm3
 from dezniro.paths import ASSETS_DIR
 from dezniro.sim import loop
+from dezniro.sim.episode import Episode, WorldChange, substeps
 
 
 class Hold:
@@ -38,30 +40,40 @@ class Count:
         self.calls += 1
 
 
+def episode(model, duration_s, control_dt_s, observers=(), initial_state=None, changes=()):
+    return Episode(model, mujoco.MjData(model), duration_s, control_dt_s, initial_state, observers, changes)
+
+
 def test_control_period_must_be_a_multiple_of_the_timestep(arm_model):
-    assert loop.substeps(arm_model, 0.002) == 1
-    assert loop.substeps(arm_model, 0.01) == 5
+    assert substeps(arm_model, 0.002) == 1
+    assert substeps(arm_model, 0.01) == 5
     for bad in (0.003, 0.001, 0.0):
         with pytest.raises(ScenarioError, match="integer multiple"):
-            loop.substeps(arm_model, bad)
+            substeps(arm_model, bad)
 
 
 def test_ticks_substeps_and_observers(arm_model):
-    data = mujoco.MjData(arm_model)
     ctrl, obs = Hold(), Count()
-    result = loop.run(arm_model, data, ctrl, [obs], duration_s=1.0, control_dt_s=0.01)
-    assert result.ticks == 100
+    ep = episode(arm_model, 1.0, 0.01, [obs])
+    result = loop.run(ep, ctrl)
+    assert result.ticks == 100 and ep.done and ep.tick == 100
     assert obs.calls == obs.expected == 101
     np.testing.assert_allclose(np.diff(ctrl.times), 0.01, atol=1e-12)
-    assert math.isclose(data.time, 1.0, abs_tol=1e-9)
+    assert math.isclose(ep.data.time, 1.0, abs_tol=1e-9)
     assert ctrl.mismatch < 1e-9, "controllers must see derived quantities of the current state"
 
 
-def test_rk4_is_refused(arm_model):
+def test_control_period_may_equal_the_timestep(arm_model):
+    ctrl = Hold()
+    loop.run(episode(arm_model, 0.1, 0.002), ctrl)
+    assert len(ctrl.times) == 50 and ctrl.mismatch < 1e-9
+
+
+def test_rk4_is_refused():
     model = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "arm3" / "scene.xml"))
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     with pytest.raises(ScenarioError, match="RK4"):
-        loop.run(model, mujoco.MjData(model), Hold(), [], 0.1, 0.002)
+        episode(model, 0.1, 0.002)
 
 
 class NaNController(Hold):
@@ -70,25 +82,62 @@ class NaNController(Hold):
 
 
 def test_divergence_stops_the_run(arm_model):
-    data = mujoco.MjData(arm_model)
+    ep = episode(arm_model, 2.0, 0.002)
     with pytest.raises(SimulationDiverged, match="diverged"):
-        loop.run(arm_model, data, NaNController(), [], duration_s=2.0, control_dt_s=0.002)
-    assert data.time < 0.5, "the loop must stop soon after the bad state"
+        loop.run(ep, NaNController())
+    assert ep.data.time < 0.5, "the loop must stop soon after the bad state"
+
+
+def start_bent(model, data, seed):
+    data.qpos[:] = [0.3, 0.2, -0.1]
+
+
+class Sine(Hold):
+    def __call__(self, d):
+        return [50 * math.sin(7 * d.time), 20 * math.cos(3 * d.time), 5.0]
 
 
 def test_same_inputs_same_trajectory_to_the_bit(arm_model):
     def once():
-        data = mujoco.MjData(arm_model)
-        data.qpos[:] = [0.3, 0.2, -0.1]
-
-        class Sine(Hold):
-            def __call__(self, d):
-                return [50 * math.sin(7 * d.time), 20 * math.cos(3 * d.time), 5.0]
-
-        loop.run(arm_model, data, Sine(), [], duration_s=2.0, control_dt_s=0.002)
-        return data.qpos.tobytes() + data.qvel.tobytes()
+        ep = episode(arm_model, 2.0, 0.002, initial_state=start_bent)
+        loop.run(ep, Sine())
+        return ep.data.qpos.tobytes() + ep.data.qvel.tobytes()
 
     assert once() == once()
+
+
+def test_stepping_from_outside_equals_the_run_loop(arm_model):
+    """A policy stepping the episode itself (as a dm_env environment or a viewer does) gets the same trajectory
+    as the run loop, to the bit, and the episode says when it is done."""
+    ep = episode(arm_model, 0.5, 0.01, initial_state=start_bent)
+    loop.run(ep, Sine())
+    expected = ep.data.qpos.tobytes() + ep.data.qvel.tobytes()
+    ep2 = episode(arm_model, 0.5, 0.01, initial_state=start_bent)
+    ep2.reset()
+    sine = Sine()
+    sine.reset(arm_model, ep2.data)
+    steps = 0
+    while not ep2.done:
+        ep2.apply(sine(ep2.data))  # the two halves of step, as dm_control's Physics calls them
+        ep2.advance()
+        steps += 1
+    ep2.finish()
+    assert steps == 50 and ep2.data.qpos.tobytes() + ep2.data.qvel.tobytes() == expected
+
+
+def test_reset_restarts_the_episode(arm_model):
+    ep = episode(arm_model, 0.2, 0.002, initial_state=start_bent)
+    loop.run(ep, Sine())
+    first = ep.data.qpos.copy()
+    loop.run(ep, Sine())
+    assert ep.data.qpos.tobytes() == first.tobytes() and ep.tick == 100
+
+
+def test_world_changes_happen_at_their_time(arm_model):
+    seen = []
+    ep = episode(arm_model, 0.1, 0.01, changes=[WorldChange(0.05, lambda d: seen.append(round(d.time, 9)))])
+    loop.run(ep, Hold())
+    assert seen == [0.05]
 
 
 class Probe:
@@ -105,13 +154,9 @@ class Probe:
 def test_logger_replay_equals_what_the_loop_saw(arm_model):
     from dezniro.sim.observers import TrajectoryLogger
 
-    data = mujoco.MjData(arm_model)
     logger, probe = TrajectoryLogger(sites=("ee",)), Probe()
-
-    class Fall(Hold):  # zero torque: the arm falls onto the floor, so contacts appear
-        pass
-
-    loop.run(arm_model, data, Fall(), [logger, probe], duration_s=2.0, control_dt_s=0.002)
+    # zero torque: the arm falls onto the floor, so contacts appear
+    loop.run(episode(arm_model, 2.0, 0.002, [logger, probe]), Hold())
     arrays = logger.arrays()
     assert arrays["pos/ee"].tobytes() == np.array(probe.site).tobytes()
     assert arrays["ncon"].tolist() == probe.ncon and max(probe.ncon) > 0

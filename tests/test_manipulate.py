@@ -11,7 +11,7 @@ import pytest
 from dezniro import runner
 from dezniro.control.script import Script
 from dezniro.paths import SCENARIOS_DIR
-from dezniro.scenario import load
+from dezniro.tasks import load
 
 EXE = [sys.executable, "-m", "dezniro.cli"]
 PASS = (SCENARIOS_DIR / "brick-pass.toml").read_text()
@@ -88,35 +88,48 @@ def test_brick_pass_survives_a_perturbed_start(seed, tmp_path):
 
 
 def test_grasps_hold_by_friction_alone():
-    """No equality constraint, mocap body or weld anywhere in the world the scenarios build."""
-    from dezniro.interact.scene import BrickPose, build_spec
+    """No equality constraint, mocap body or weld anywhere in the world the brick scenarios build."""
+    import mujoco
 
-    model = build_spec(BrickPose(0.75, 0.5)).compile()
-    assert model.neq == 0 and model.nmocap == 0
-    assert model.opt.gravity[2] == pytest.approx(-9.81)
+    from dezniro.tasks.manipulate import ManipulateTask
+
+    for name in ("brick-pass", "pick-place"):
+        model = ManipulateTask().setup(load(name)).episode.model
+        assert model.neq == 0 and model.nmocap == 0
+        assert model.opt.gravity[2] == pytest.approx(-9.81)
+        assert "base/root" not in [model.joint(i).name for i in range(model.njnt)], "the base is fixed here"
+        assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "torso/body") >= 0
 
 
 def test_lab_seed_perturbation_is_within_the_stated_range():
-    from dezniro.tasks.manipulate import brick_pose
+    from dezniro.scenes.objects import start_pose
 
-    p = load("brick-pass").params
+    brick = load("brick-pass").params.bricks[0]
     for seed in range(1, 50):
-        pose = brick_pose(p, seed)
-        assert abs(pose.x_m - 0.75) <= 0.01 and abs(pose.y_m - 0.5) <= 0.01
-        assert abs(math.degrees(pose.yaw_rad)) <= 5.0
-    assert brick_pose(p, 0).yaw_rad == 0.0
+        pos, quat = start_pose(brick, seed)
+        assert abs(pos[0] - 0.75) <= 0.01 and abs(pos[1] - 0.5) <= 0.01
+        assert abs(math.degrees(2 * math.atan2(quat[3], quat[0]))) <= 5.0
+    pos, quat = start_pose(brick, 0)
+    assert pos.tolist() == [0.75, 0.5, 0.9] and quat.tolist() == [1.0, 0.0, 0.0, 0.0]
 
 
-def test_assembled_world_steps_under_random_control_without_warnings(random_control_check):
-    import mujoco
+def test_the_seed_moves_the_brick_at_reset_not_the_model():
+    """One compiled model serves every seed: reset(seed) puts the brick where the seed says."""
+    from dezniro.scenes.objects import start_pose
+    from dezniro.tasks.manipulate import ManipulateTask
 
-    from dezniro.interact.scene import BrickPose, build_spec, home_qpos
+    sc = load("brick-pass")
+    episode = ManipulateTask().setup(sc).episode
+    for seed in (0, 7):
+        episode.reset(seed)
+        expected, _ = start_pose(sc.params.bricks[0], seed)
+        assert episode.data.body("brick").xpos.tolist() == expected.tolist()
 
-    model = build_spec(BrickPose(0.75, 0.5)).compile()
-    data = mujoco.MjData(model)
-    data.qpos[:] = home_qpos(model)
-    random_control_check(model, data)
-    # Two arms from one description: the same joints under both prefixes.
+
+def test_two_arms_from_one_description():
+    from dezniro.tasks.manipulate import ManipulateTask
+
+    model = ManipulateTask().setup(load("brick-pass")).episode.model
     names = [model.joint(i).name for i in range(model.njnt)]
     for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"):
         assert f"left/{j}" in names and f"right/{j}" in names

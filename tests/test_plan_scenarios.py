@@ -12,7 +12,7 @@ from conftest import deterministic_metrics
 from dezniro import runner
 from dezniro.errors import ScenarioError
 from dezniro.paths import SCENARIOS_DIR
-from dezniro.scenario import load
+from dezniro.tasks import load
 
 EXE = [sys.executable, "-m", "dezniro.cli"]
 PRM = (SCENARIOS_DIR / "plan-prm.toml").read_text()

@@ -6,7 +6,8 @@ import pytest
 
 from dezniro.errors import DezniroError, ModelError, ScenarioError, UnreachableError
 from dezniro.paths import SCENARIOS_DIR
-from dezniro.scenario import load, scenario_files
+from dezniro.scenario import scenario_files
+from dezniro.tasks import load
 
 BASE = (SCENARIOS_DIR / "arm-pid.toml").read_text()
 
@@ -87,7 +88,7 @@ def test_negative_mass(tmp_path):
 
 def test_unknown_body_in_mass_edit_lists_bodies(tmp_path):
     text = replace(r'^scene = .*$', 'scene = "arm3/scene.xml"\nbody_mass_kg = { hand = 30.0 }')
-    with pytest.raises(ModelError, match="bad.toml: model.body_mass_kg: no body named 'hand'; valid: .*ee"):
+    with pytest.raises(ModelError, match="bad.toml: key 'model.body_mass_kg': no body named 'hand'; valid: .*ee"):
         load(write(tmp_path, text))
 
 
@@ -118,7 +119,7 @@ def test_duration_shorter_than_the_schedule(tmp_path):
 def test_set_overrides_are_validated_like_the_file():
     sc = load("arm-pid", ["controller.kp=[1.0, 2.0, 3.0]", "success.0.max=0.2", "video.width=320"])
     assert sc.params.controller.kp == (1.0, 2.0, 3.0)
-    assert sc.common.success[0].max == 0.2 and sc.common.video.width == 320
+    assert sc.common.success[0].max == 0.2 and sc.params.video.width == 320
     expect_error("arm-pid", "key 'video.width'", "even", overrides=["video.width=321"])
     expect_error("arm-pid", "key 'controller.kp'", overrides=["controller.kp=fast"])
     expect_error("arm-pid", "key 'success.7'", "index below", overrides=["success.7.max=1"])

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from dezniro import runner
-from dezniro.scenario import load, scenario_files, with_duration
+from dezniro.scenario import scenario_files, with_duration
+from dezniro.tasks import load
 
 NAMES = sorted(scenario_files())
 
@@ -69,8 +70,7 @@ def test_same_seed_same_metrics_to_the_bit(run_twice):
 @pytest.mark.slow
 def test_parallel_sweep_equals_serial(tmp_path):
     sc = load("arm-gain-sweep", ["duration_s=3.0"])
-    serial = dataclasses.replace(sc, params=dataclasses.replace(
-        sc.params, sweep=dataclasses.replace(sc.params.sweep, jobs=1)))
+    serial = sc.with_params(dataclasses.replace(sc.params, sweep=dataclasses.replace(sc.params.sweep, jobs=1)))
     (tmp_path / "p").mkdir()
     (tmp_path / "s").mkdir()
     runner.execute(sc, tmp_path / "p", video=False, jobs=2)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dezniro import runner
-from dezniro.scenario import load
+from dezniro.tasks import load
 
 
 @pytest.mark.slow
@@ -18,7 +18,7 @@ def test_video_frames_show_the_arm_moving(tmp_path):
     path = tmp_path / "video.mp4"
     frames = iio.imread(path, index=None)
     assert frames.shape[1:] == (240, 320, 3)
-    assert len(frames) == int(sc.common.duration_s * 10) + 1
+    assert len(frames) == int(sc.params.duration_s * 10) + 1
     for frame in frames[::30]:
         assert frame.std() > 10, "blank frame"
     # t = 1 s and 1.5 s: still at home (the first target is home); t = 5 s: rising towards [0, 0, 3].

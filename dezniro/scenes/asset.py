@@ -28,9 +28,9 @@ def scene_path(scene: str) -> Path:
     """The absolute path of a scene under ``assets/``; raises if it does not exist."""
     path = (ASSETS_DIR / scene).resolve()
     if not path.is_relative_to(ASSETS_DIR.resolve()) or path.suffix != ".xml":
-        raise ModelError(f"scene '{scene}' must be an .xml file under {ASSETS_DIR}")
+        raise ModelError(f"key 'model.scene': '{scene}' must be an .xml file under {ASSETS_DIR}")
     if not path.is_file():
-        raise ModelError(f"scene '{scene}' not found under {ASSETS_DIR}")
+        raise ModelError(f"key 'model.scene': '{scene}' not found under {ASSETS_DIR}")
     return path
 
 
@@ -40,7 +40,7 @@ def build_spec(config: ModelConfig) -> mujoco.MjSpec:
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as err:
-        raise ModelError(f"{path}: {err}") from err
+        raise ModelError(f"key 'model.scene': {path}: {err}") from err
     apply_body_masses(spec, config.body_mass_kg)
     return spec
 
@@ -51,9 +51,9 @@ def apply_body_masses(spec: mujoco.MjSpec, masses: Mapping[str, float]) -> None:
         body = spec.body(name)
         if body is None:
             valid = ", ".join(b.name for b in spec.bodies if b.name and b.name != "world")
-            raise ModelError(f"model.body_mass_kg: no body named '{name}'; valid: {valid}")
+            raise ModelError(f"key 'model.body_mass_kg': no body named '{name}'; valid: {valid}")
         if body.mass <= 0:
-            raise ModelError(f"model.body_mass_kg: body '{name}' has no stated mass to scale")
+            raise ModelError(f"key 'model.body_mass_kg': body '{name}' has no stated mass to scale")
         scale = mass / body.mass
         body.inertia = [v * scale for v in body.inertia]
         body.mass = mass

@@ -194,7 +194,7 @@ class ArmTargetsTask:
         try:
             spec = build_spec(p.model)
         except ModelError as err:
-            raise ModelError(f"{scenario.source}: key 'model': {err}") from err
+            raise ModelError(f"{scenario.source}: {err}") from err
         model = compile_checked(spec, scenario, p.control_dt_s)
         try:
             for joint in JOINTS:
