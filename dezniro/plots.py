@@ -12,7 +12,10 @@ import matplotlib
 matplotlib.use("Agg")  # headless; must precede pyplot
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
+
+from dezniro.plan.grid import Footprint, dilate, footprint_mask  # noqa: E402
 
 
 def save(fig: plt.Figure, path: Path) -> str:
@@ -91,8 +94,6 @@ def _show_map(ax: Any, grid: Any, cspace: Any | None = None) -> None:
 
 def plot_cspace(original: Any, width_m: float, out_dir: Path) -> str:
     """The lab's Task A figure: the original map, and its dilations by the 16x16 square and the r = 8 px disc."""
-    from dezniro.plan.grid import Footprint, dilate, footprint_mask
-
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
     _show_map(axes[0], original)
     axes[0].set_title("original map")
@@ -112,10 +113,6 @@ def plot_cspace(original: Any, width_m: float, out_dir: Path) -> str:
 
 def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path) -> list[str]:
     """The planner's figure: its samples, roadmap, trees or force field, the raw and the final path."""
-    from matplotlib.collections import LineCollection
-
-    from dezniro.plan.grid import dilate
-
     files = [plot_cspace(original, params.robot.width_m, out_dir)]
     margin = getattr(getattr(params, "drive", None), "safety_margin_m", 0.0)
     cspace = dilate(original, params.robot.footprint, params.robot.width_m + 2 * margin)

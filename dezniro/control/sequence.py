@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from dezniro.kinematics.euler import rotation_from_rpy
-from dezniro.kinematics.ik import ArmIk
+from dezniro.kinematics.euler import rotation_from_rpy, rpy_from_rotation
+from dezniro.kinematics.ik import ArmIk, UnreachablePose
 from dezniro.robots.denir import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
 
 Vec3 = tuple[float, float, float]
@@ -106,7 +106,6 @@ def straight_move(
     s = np.linspace(0.0, 1.0, n + 1)
     q = q_full.copy()
     waypoints = [q[idx].copy()]
-    from dezniro.kinematics.euler import rpy_from_rotation
 
     for si in s[1:]:
         point = p0 + (p1 - p0) * si
@@ -126,8 +125,6 @@ def plan_sequence(
     Raises:
         UnreachablePose: a step's pose cannot be reached (the message names the step).
     """
-    from dezniro.kinematics.ik import UnreachablePose
-
     ik = ArmIk(model)
     q = q_start.copy()
     idx = {side: joint_qpos_indices(model, side) for side in ARMS}

@@ -49,7 +49,8 @@ class WallConfig:
     """A wall of ``rows`` courses of ``columns`` bricks in running bond: every other course is shifted by half a
     brick, with a half brick at each end. ``origin_m`` is the centre of the bottom course's underside; the wall
     runs along ``yaw_deg`` (0: along x). Bricks lie on their long side (``brick_size_m`` = length, depth,
-    height)."""
+    height), ``gap_m`` apart along the course (a dry joint: bricks that touch at zero distance push their
+    neighbours sideways as they settle into the soft contacts)."""
 
     name: str
     origin_m: Vec3 = field(metadata={"min": -5.0, "max": 5.0, "unit": "m"})
@@ -59,6 +60,13 @@ class WallConfig:
     mass_kg: float = field(default=0.1, metadata={"gt": 0.0, "max": 20.0, "unit": "kg"})
     friction: float = field(default=0.8, metadata={"min": 0.0, "max": 5.0})
     yaw_deg: float = field(default=0.0, metadata={"min": -180.0, "max": 180.0, "unit": "deg"})
+    gap_m: float = field(default=0.001, metadata={"min": 0.0, "max": 0.02, "unit": "m"})  # the head joint
+
+    def check(self) -> tuple[str, str] | None:
+        """A joint narrower than a brick."""
+        if self.gap_m >= self.brick_size_m[0] / 2:
+            return "gap_m", f"expected less than half a brick ({self.brick_size_m[0] / 2:g} m), got {self.gap_m:g}"
+        return None
 
 
 @dataclass(frozen=True)
@@ -128,16 +136,19 @@ def wall_bricks(w: WallConfig) -> list[tuple[str, Vec3, Vec3]]:
     yaw = math.radians(w.yaw_deg)
     along = np.array([math.cos(yaw), math.sin(yaw), 0.0])
     origin = np.asarray(w.origin_m, dtype=float)
+    gap = w.gap_m
     total = w.columns * length
     out = []
     for r in range(w.rows):
         z = (r + 0.5) * height
+        # (centre, length) of each slot along the wall; a brick fills its slot less the joint
         if r % 2 == 0:
-            pieces = [(-total / 2 + (c + 0.5) * length, length) for c in range(w.columns)]
+            slots = [(-total / 2 + (c + 0.5) * length, length) for c in range(w.columns)]
         else:  # shifted by half a brick: a half brick at each end
-            pieces = [(-total / 2 + length / 4, length / 2)]
-            pieces += [(-total / 2 + length / 2 + (c + 0.5) * length, length) for c in range(w.columns - 1)]
-            pieces += [(total / 2 - length / 4, length / 2)]
+            slots = [(-total / 2 + length / 4, length / 2)]
+            slots += [(-total / 2 + length / 2 + (c + 0.5) * length, length) for c in range(w.columns - 1)]
+            slots += [(total / 2 - length / 4, length / 2)]
+        pieces = [(centre, slot - gap) for centre, slot in slots]
         for c, (s, piece) in enumerate(pieces):
             centre = origin + along * s + np.array([0.0, 0.0, z])
             out.append((f"{w.name}/r{r}c{c}", (float(centre[0]), float(centre[1]), float(centre[2])),
@@ -153,7 +164,7 @@ def add_objects(spec: mujoco.MjSpec, objects: ObjectsConfig) -> list[WorldChange
     for w in objects.walls:
         yaw = math.radians(w.yaw_deg)
         for name, centre, size in wall_bricks(w):
-            mass = w.mass_kg * size[0] / w.brick_size_m[0]
+            mass = w.mass_kg * size[0] / (w.brick_size_m[0] - w.gap_m)
             _box_body(spec, name, size, mass, w.friction, BRICK_RGBA, centre, yaw)
     for s in objects.sponges:
         body = _box_body(spec, s.name, s.size_m, s.mass_kg, s.friction, SPONGE_RGBA,

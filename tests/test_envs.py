@@ -1,0 +1,84 @@
+"""Every simulated scenario as a dm_env environment (dm_control's rl.control.Environment over our episode)."""
+
+from pathlib import Path
+
+import dm_env
+import mujoco
+import numpy as np
+import pytest
+
+from dezniro import envs, runner
+from dezniro.scenario import scenario_files
+from dezniro.tasks import load, simulated
+
+SIMULATED = [n for n in sorted(scenario_files()) if simulated(load(n)) is not None]
+
+
+def test_every_task_that_simulates_has_a_scenario_here():
+    assert {load(n).common.task for n in SIMULATED} == {"arm-targets", "arm-gain-sweep", "drive", "manipulate"}
+
+
+@pytest.mark.parametrize("name", SIMULATED)
+def test_random_actions_within_spec_for_one_second_without_warnings(name):
+    env = envs.load(name)
+    spec = env.action_spec()
+    model = env.physics.model.ptr
+    assert isinstance(env, dm_env.Environment) and spec.shape == (model.nu,)
+    np.testing.assert_array_equal(spec.minimum, model.actuator_ctrlrange[:, 0])
+    np.testing.assert_array_equal(spec.maximum, model.actuator_ctrlrange[:, 1])
+    ts = env.reset()
+    assert ts.first() and set(ts.observation) == set(env.observation_spec())
+    for group in env.task.setup.episode.groups:
+        assert f"{group}/qpos" in ts.observation and f"{group}/qvel" in ts.observation
+    rng = np.random.default_rng(0)
+    dt = env.control_timestep()
+    for _ in range(round(1.0 / dt)):
+        ts = env.step(rng.uniform(spec.minimum, spec.maximum))
+        assert ts.reward == 0.0 and not ts.last()
+    data = env.physics.data.ptr
+    n = int(mujoco.mjtWarning.mjNWARNING)
+    assert [data.warning[i].number for i in range(n)] == [0] * n
+    assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
+    assert env.physics.data.time == pytest.approx(1.0)
+
+
+def scripted(env):
+    """Drive the environment with the scenario's own controller, as run-scenario does; the last TimeStep."""
+    task = env.task
+    ts = env.reset()
+    controller, data = task.setup.controller, task.setup.episode.data
+    controller.reset(task.setup.episode.model, data)
+    steps = 0
+    while not ts.last():
+        ts = env.step(controller(data))
+        steps += 1
+    return ts, steps
+
+
+@pytest.mark.parametrize("name", ["arm-pid", "brick-pass", pytest.param("drive-prm", marks=pytest.mark.slow)])
+def test_scripted_controller_through_the_environment_equals_run_scenario_to_the_bit(name, tmp_path):
+    env = envs.load(name)
+    ts, steps = scripted(env)
+    assert steps == env.task.setup.episode.n_ticks
+    arrays = env.task.setup.logger.arrays()
+    runner.execute(load(name), Path(tmp_path), video=False)
+    ref = np.load(tmp_path / "trajectory.npz")
+    for key in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl"):
+        assert ref[key].tobytes() == arrays[key].tobytes(), key
+    assert ts.reward == 1.0 and ts.discount == 1.0, "run-scenario succeeds, so the terminal reward is 1"
+    assert env.task.metrics["max_target_error_m" if name == "arm-pid" else "duration_s"] is not None
+
+
+def test_reward_follows_the_scenarios_criteria():
+    """arm-payload fails its criteria (as the lab found): the same scripted run through the environment ends
+    with reward 0."""
+    ts, _ = scripted(envs.load("arm-payload"))
+    assert ts.last() and ts.reward == 0.0
+
+
+def test_the_environment_resets_to_the_same_start():
+    env = envs.load("arm-pid")
+    first = env.reset().observation["arm/qpos"].copy()
+    for _ in range(100):
+        env.step(np.zeros(3))
+    np.testing.assert_array_equal(env.reset().observation["arm/qpos"], first)

@@ -1,0 +1,264 @@
+"""The platform's contracts: every key a task does not read is refused and every key it reads takes effect;
+the package imports in any order; one controller per actuator group; output folders never collide;
+contact forces reach the metrics."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from dezniro.errors import OutputError
+from dezniro.paths import REPO_ROOT
+from dezniro.tasks import TASKS, load
+from dezniro.tasks.base import HEADLESS
+
+EXE = [sys.executable, "-m", "dezniro.cli"]
+
+# For every task: a scenario of it, a key of another task's that it must refuse, and a key it reads with the
+# metric that must change when it does.
+KEYS = {
+    "arm-targets": ("arm-pid", "bricks=[]", "model.body_mass_kg.ee=30.0", "max_target_error_m"),
+    "arm-gain-sweep": ("arm-gain-sweep", "drive.speed_m_s=1.0", "model.body_mass_kg.ee=30.0", "row_8_q1_itae_rad_s2"),
+    "plan": ("plan-prm", "duration_s=10.0", "prm.samples=300", "roadmap_nodes"),
+    "drive": ("drive-prm", "model.scene='denir/scene.xml'", "drive.speed_m_s=0.8", "time_to_goal_s"),
+    "manipulate": ("brick-pass", "model.scene='arm3/scene.xml'", "bricks.0.mass_kg=0.25", "peak_torque_left_s1_Nm"),
+}
+
+
+def test_every_task_is_covered():
+    assert set(KEYS) == set(TASKS)
+
+
+@pytest.mark.parametrize("task", sorted(KEYS))
+def test_a_key_the_task_does_not_read_is_one_line_and_exit_2(task):
+    name, foreign, _, _ = KEYS[task]
+    proc = subprocess.run([*EXE, name, "--no-video", "--set", foreign], capture_output=True, text=True,
+                          timeout=300, cwd=REPO_ROOT)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    key = foreign.split("=")[0].split(".")[0]
+    assert f"key '{key}'" in lines[0] and "unknown key" in lines[0] and f"{name}.toml" in lines[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", sorted(KEYS))
+def test_a_key_the_task_reads_takes_effect(task):
+    name, _, used, metric = KEYS[task]
+    sc, changed = load(name), load(name, [used])
+    if hasattr(sc.params, "duration_s"):  # shorter where the metric is still measured
+        short = {"arm-targets": None, "arm-gain-sweep": "duration_s=3.0", "drive": None,
+                 "manipulate": "duration_s=8.0"}[task]
+        if short:
+            sc, changed = load(name, [short]), load(name, [used, short])
+    before = TASKS[task].run(sc, HEADLESS).metrics[metric]
+    after = TASKS[task].run(changed, HEADLESS).metrics[metric]
+    assert before is not None and after is not None and before != after, (metric, before, after)
+
+
+def _modules():
+    package = REPO_ROOT / "dezniro"
+    return sorted(".".join(p.relative_to(REPO_ROOT).with_suffix("").parts).removesuffix(".__init__")
+                  for p in package.rglob("*.py"))
+
+
+@pytest.mark.parametrize("module", _modules())
+def test_each_module_imports_first_in_a_fresh_interpreter(module):
+    """Whatever is imported first, no import cycle shows (a cycle hidden in a function would only fail here)."""
+    proc = subprocess.run([sys.executable, "-c", f"import {module}"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_modules_import_in_reverse_and_shuffled_order():
+    modules = _modules()
+    rng = np.random.default_rng(0)
+    for order in (modules[::-1], list(rng.permutation(modules))):
+        code = "; ".join(f"import {m}" for m in order)
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+
+
+def test_no_function_local_imports_of_the_package():
+    """Function-local imports are kept for optional dependencies only: none of dezniro's own modules (the CLI's
+    entry point imports the package after argparse, so --help stays instant and a MuJoCo that cannot load is
+    one line, not a traceback)."""
+    offenders = []
+    for path in (REPO_ROOT / "dezniro").rglob("*.py"):
+        if path.name == "cli.py":
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if line.startswith((" ", "\t")) and line.strip().startswith(("from dezniro", "import dezniro")):
+                offenders.append(f"{path.relative_to(REPO_ROOT)}:{n}")
+    assert not offenders, offenders
+
+
+# --- controllers per actuator group --------------------------------------------------------------------------
+
+
+class SweepS0:
+    """Drives one arm's s0 at a constant rate through its velocity servos; the other joints at rest."""
+
+    def __init__(self, rate_rad_s):
+        self.rate = rate_rad_s
+
+    def reset(self, model, data):
+        pass
+
+    def __call__(self, data):
+        return [self.rate, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def test_left_and_right_arm_under_different_controllers():
+    """Velocity servos: the right arm's controller sweeps S0 at 0.2 rad/s while the left arm holds (the groups
+    without a controller hold); each command reaches only its own group's actuators."""
+    from dezniro.control.groups import GroupedController
+    from dezniro.robots import denir
+    from dezniro.scenes import table
+    from dezniro.scenes.objects import ObjectsConfig
+    from dezniro.sim import loop
+    from dezniro.sim.episode import Episode
+
+    world = table.build(denir.DenirConfig(arms="velocity"), ObjectsConfig())
+    model = world.spec.compile()
+    q_home = denir.arm_qpos(model, model.qpos0)
+
+    def start(model, data, seed):
+        data.qpos[:] = q_home
+
+    ep = Episode(model, mujoco.MjData(model), 2.0, 0.002, start, groups=world.groups)
+    controller = GroupedController(world.groups, {"right_arm": SweepS0(0.2)})
+    left_tcp0 = None
+    ep.reset()
+    left_tcp0 = ep.data.site("left/tcp").xpos.copy()
+    loop.run(ep, controller)
+    d = ep.data
+    right_s0 = d.qpos[model.jnt_qposadr[model.joint("right/s0").id]] - q_home[model.jnt_qposadr[model.joint("right/s0").id]]
+    assert right_s0 == pytest.approx(0.4, abs=0.02), "the right arm's S0 turns at 0.2 rad/s for 2 s"
+    assert np.linalg.norm(d.site("left/tcp").xpos - left_tcp0) < 1e-3, "the left arm holds within 1 mm"
+    assert d.ctrl[model.actuator("left/s0").id] == pytest.approx(0.0, abs=0.05)
+
+
+def test_held_torque_arms_stay_put_against_gravity():
+    """Torque motors and no MuJoCo gravity compensation: the hold law supplies qfrc_bias and a PD."""
+    from dezniro.control.groups import GroupedController
+    from dezniro.robots import denir
+    from dezniro.scenes import table
+    from dezniro.scenes.objects import ObjectsConfig
+    from dezniro.sim import loop
+    from dezniro.sim.episode import Episode
+
+    world = table.build(denir.DenirConfig(arms="torque"), ObjectsConfig())
+    model = world.spec.compile()
+    q_home = denir.arm_qpos(model, model.qpos0)
+    ep = Episode(model, mujoco.MjData(model), 1.0, 0.002, lambda m, d, s: d.qpos.__setitem__(slice(None), q_home),
+                 groups=world.groups)
+    ep.reset()
+    tcp0 = {side: ep.data.site(f"{side}/tcp").xpos.copy() for side in denir.ARMS}
+    loop.run(ep, GroupedController(world.groups, {}))
+    for side in denir.ARMS:
+        assert np.linalg.norm(ep.data.site(f"{side}/tcp").xpos - tcp0[side]) < 2e-3, side
+
+
+def test_a_group_named_in_the_file_must_exist(tmp_path):
+    text = (REPO_ROOT / "scenarios" / "brick-pass.toml").read_text() + '\n[controllers]\nleft_leg = "hold"\n'
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    proc = subprocess.run([*EXE, str(path), "--no-video"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "controllers.left_leg" in proc.stderr and "left_arm" in proc.stderr
+
+
+@pytest.mark.slow
+def test_one_arm_holds_while_the_other_plays_its_steps(tmp_path):
+    """pick-place's first half (the left arm moves the brick from blue to red) with the right arm and gripper
+    set to hold: the brick ends on red, and the right arm's joints stay where they started."""
+    from dezniro.tasks.base import simulate
+    from dezniro.tasks.manipulate import ManipulateTask
+
+    text = (REPO_ROOT / "scenarios" / "pick-place.toml").read_text()
+    first_right = text.index('[[steps]]\narm = "right"')
+    criteria = text.index("[[success]]")
+    left_only = text[:first_right] + '[controllers]\nright_arm = "hold"\nright_gripper = "hold"\n\n' + text[criteria:]
+    path = tmp_path / "left-only.toml"
+    path.write_text(left_only.replace("duration_s = 32.0", "duration_s = 16.0"))
+    sc = load(str(path))
+    assert {s.arm for s in sc.params.steps} == {"left"}
+    setup = ManipulateTask().setup(sc)
+    arrays = simulate(setup, sc, HEADLESS)
+    model = setup.episode.model
+    right = [model.jnt_qposadr[model.joint(f"right/{j}").id] for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+    drift = np.abs(arrays["qpos"][:, right] - arrays["qpos"][0, right]).max()
+    assert drift < 2e-3, drift
+    metrics = ManipulateTask().measure(sc, setup, arrays)
+    assert metrics["landings"] == 1 and metrics["drops"] == 0
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    assert np.linalg.norm(arrays["pos/brick"][-1, :2] - data.site("circle_red").xpos[:2]) < 0.02
+
+
+# --- output folders -------------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_twenty_runs_at_once_land_in_twenty_folders(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    procs = [subprocess.Popen([*EXE, "arm-pid", "--no-video"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(20)]
+    codes = [p.wait(timeout=600) for p in procs]
+    assert codes == [0] * 20, [p.stderr.read() for p in procs if p.returncode]
+    folders = sorted((tmp_path / "runs").iterdir())
+    assert len(folders) == 20
+    for folder in folders:
+        assert json.loads((folder / "metrics.json").read_text())["success"] is True
+        assert not (folder / ".run.lock").exists()
+
+
+def test_an_explicit_folder_is_held_by_one_run_at_a_time(tmp_path):
+    from dezniro.runner import prepare_out_dir
+
+    first = prepare_out_dir(tmp_path / "out", force=False)
+    with pytest.raises(OutputError, match="in use by another run"):
+        prepare_out_dir(tmp_path / "out", force=True)
+    first.release()
+    prepare_out_dir(tmp_path / "out", force=False).release()  # empty, free again
+    (tmp_path / "out" / "metrics.json").write_text("{}")
+    with pytest.raises(OutputError, match="not empty"):
+        prepare_out_dir(tmp_path / "out", force=False)
+
+
+def test_default_folders_get_a_suffix_when_taken(tmp_path, monkeypatch):
+    from dezniro.runner import prepare_out_dir
+
+    monkeypatch.chdir(tmp_path)
+    paths = [prepare_out_dir(None, False, "x").path for _ in range(3)]
+    assert len(set(paths)) == 3 and paths[1].name == paths[0].name + "-2"
+
+
+# --- contact forces -------------------------------------------------------------------------------------------
+
+
+def test_contact_forces_reach_the_log():
+    """A 0.5 kg brick resting on the table: the normal force between them is m g, from mj_contactForce."""
+    from dezniro.robots import denir
+    from dezniro.scenes import table
+    from dezniro.scenes.objects import BrickConfig, ObjectsConfig
+    from dezniro.sim import loop
+    from dezniro.sim.episode import Episode
+    from dezniro.sim.observers import TrajectoryLogger
+
+    world = table.build(denir.DenirConfig(), ObjectsConfig(bricks=(BrickConfig("brick", (0.75, 0.0)),)))
+    model = world.spec.compile()
+    pair = {"brick_table": ([model.geom("brick").id], [model.geom("table_top").id])}
+    logger = TrajectoryLogger(watch_contacts=pair, contact_forces=True)
+    q_home = denir.arm_qpos(model, model.qpos0)
+    ep = Episode(model, mujoco.MjData(model), 1.0, 0.002, lambda m, d, s: d.qpos.__setitem__(slice(None), q_home),
+                 [logger], groups=world.groups)
+    from dezniro.control.groups import GroupedController
+
+    loop.run(ep, GroupedController(world.groups, {}))
+    force = logger.arrays()["contact_force/brick_table"]
+    assert force[-100:] == pytest.approx(0.5 * 9.81, rel=1e-3)
