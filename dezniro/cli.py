@@ -79,7 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``run-scenario`` console script."""
     args = build_parser().parse_args(argv)
     try:  # after argparse, so --help stays instant; MuJoCo reads MUJOCO_GL when it is imported
-        from dezniro import runner, scenario as scenario_mod, tasks
+        from dezniro import runner, tasks
+        from dezniro import scenario as scenario_mod
     except (ImportError, RuntimeError) as err:
         print(f"run-scenario: error: cannot load MuJoCo: {err}", file=sys.stderr)
         return 2

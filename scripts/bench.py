@@ -27,10 +27,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import dezniro  # noqa: F401  (chooses the GL backend before mujoco loads)
 import mujoco
 import numpy as np
 
+import dezniro  # noqa: F401  (chooses the GL backend before mujoco loads)
 from dezniro import envs
 from dezniro.io import write_json_atomic
 from dezniro.runner import execute
@@ -131,15 +131,8 @@ def bench_env(name: str) -> dict[str, float]:
         plain.append((time.perf_counter() - t0) / setup.episode.n_ticks)
 
         env = envs.load(name)
-        et = env.task
         t0 = time.perf_counter()
-        ts = env.reset()
-        controller, data = et.setup.controller, et.setup.episode.data
-        controller.reset(et.setup.episode.model, data)
-        n = 0
-        while not ts.last():
-            ts = env.step(controller(data))
-            n += 1
+        _, n = envs.play_scripted(env)
         env_t.append((time.perf_counter() - t0) / n)
     p, e = statistics.median(plain), statistics.median(env_t)
     return {"plain_us_per_step": p * 1e6, "env_us_per_step": e * 1e6, "ratio": e / p,

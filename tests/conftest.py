@@ -1,8 +1,6 @@
 """Shared fixtures. Importing dezniro first picks MuJoCo's off-screen GL backend before mujoco loads."""
 
 # isort: skip_file  (dezniro must be imported before mujoco: it chooses MuJoCo's GL backend)
-import dezniro  # noqa: F401  (sets MUJOCO_GL)
-
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -11,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import dezniro  # noqa: F401  (sets MUJOCO_GL)
 from dezniro.paths import ASSETS_DIR
 
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from dezniro.errors import UnreachableError
 from dezniro.kinematics.arm3 import Arm3
 from dezniro.kinematics.dh import DHRow, dh_matrix, forward_kinematics
-from dezniro.errors import UnreachableError
 
 ARM = Arm3()
 RNG_SEED = 7

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from dezniro.paths import ASSETS_DIR
+from dezniro.plan.grid import load_map
 from dezniro.robots import denir
 from dezniro.robots.actuators import ACTUATIONS
 from dezniro.robots.collision import follows_scheme
 from dezniro.scenes import arena, table
 from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, SpongeConfig, WallConfig
-from dezniro.plan.grid import load_map
 
 XML_FILES = sorted(ASSETS_DIR.rglob("*.xml"))
 PARTS = [ASSETS_DIR / "arm3" / "part.xml", *sorted((ASSETS_DIR / "denir").glob("*.xml"))]

@@ -6,8 +6,8 @@ import numpy as np
 from dezniro.control.pid import JointPid, PidGains
 from dezniro.control.trajectory import Segment, minimum_jerk, piecewise_reference
 from dezniro.tasks import load
-from dezniro.tasks.base import HEADLESS, simulate
 from dezniro.tasks.arm import ArmTargetsTask
+from dezniro.tasks.base import HEADLESS, simulate
 
 
 def _pid(kp=10.0, ki=0.0, kd=0.0, ilim=1.0, tlim=100.0):

@@ -42,23 +42,10 @@ def test_random_actions_within_spec_for_one_second_without_warnings(name):
     assert env.physics.data.time == pytest.approx(1.0)
 
 
-def scripted(env):
-    """Drive the environment with the scenario's own controller, as run-scenario does; the last TimeStep."""
-    task = env.task
-    ts = env.reset()
-    controller, data = task.setup.controller, task.setup.episode.data
-    controller.reset(task.setup.episode.model, data)
-    steps = 0
-    while not ts.last():
-        ts = env.step(controller(data))
-        steps += 1
-    return ts, steps
-
-
 @pytest.mark.parametrize("name", ["arm-pid", "brick-pass", pytest.param("drive-prm", marks=pytest.mark.slow)])
 def test_scripted_controller_through_the_environment_equals_run_scenario_to_the_bit(name, tmp_path):
     env = envs.load(name)
-    ts, steps = scripted(env)
+    ts, steps = envs.play_scripted(env)
     assert steps == env.task.setup.episode.n_ticks
     arrays = env.task.setup.logger.arrays()
     runner.execute(load(name), Path(tmp_path), video=False)
@@ -72,7 +59,7 @@ def test_scripted_controller_through_the_environment_equals_run_scenario_to_the_
 def test_reward_follows_the_scenarios_criteria():
     """arm-payload fails its criteria (as the lab found): the same scripted run through the environment ends
     with reward 0."""
-    ts, _ = scripted(envs.load("arm-payload"))
+    ts, _ = envs.play_scripted(envs.load("arm-payload"))
     assert ts.last() and ts.reward == 0.0
 
 

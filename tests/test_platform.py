@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -132,12 +131,12 @@ def test_left_and_right_arm_under_different_controllers():
 
     ep = Episode(model, mujoco.MjData(model), 2.0, 0.002, start, groups=world.groups)
     controller = GroupedController(world.groups, {"right_arm": SweepS0(0.2)})
-    left_tcp0 = None
     ep.reset()
     left_tcp0 = ep.data.site("left/tcp").xpos.copy()
     loop.run(ep, controller)
     d = ep.data
-    right_s0 = d.qpos[model.jnt_qposadr[model.joint("right/s0").id]] - q_home[model.jnt_qposadr[model.joint("right/s0").id]]
+    s0 = model.jnt_qposadr[model.joint("right/s0").id]
+    right_s0 = d.qpos[s0] - q_home[s0]
     assert right_s0 == pytest.approx(0.4, abs=0.02), "the right arm's S0 turns at 0.2 rad/s for 2 s"
     assert np.linalg.norm(d.site("left/tcp").xpos - left_tcp0) < 1e-3, "the left arm holds within 1 mm"
     assert d.ctrl[model.actuator("left/s0").id] == pytest.approx(0.0, abs=0.05)

@@ -50,7 +50,9 @@ def test_running_bond():
         hi = max(c[0] + s[0] / 2 for c, s in row)
         assert (lo, hi) == pytest.approx((0.5, 1.5)), "every course ends flush with the others"
         assert all(c[2] == pytest.approx((r + 0.5) * 0.05) for c, _ in row)
-    joints = lambda r: sorted(round(c[0] + s[0] / 2, 9) for n, c, s in bricks if n.startswith(f"wall/r{r}c"))[:-1]
+    def joints(r):
+        return sorted(round(c[0] + s[0] / 2, 9) for n, c, s in bricks if n.startswith(f"wall/r{r}c"))[:-1]
+
     assert all(min(abs(j - k) for k in joints(1)) == pytest.approx(0.1) for j in joints(0)), \
         "the joints of one course sit at the middle of the bricks of the next"
     gapped = wall_bricks(WallConfig("wall", (1.0, 0.0, 0.0), rows=2, columns=5, brick_size_m=(0.2, 0.1, 0.05),
@@ -65,8 +67,6 @@ def test_objects_have_their_stated_mass_and_inertia_at_their_centre():
     for name, mass, size in (("brick", 0.7, (0.1, 0.05, 0.2)), ("sponge", 0.05, (0.10, 0.07, 0.04))):
         b = model.body(name)
         assert model.body_mass[b.id] == pytest.approx(mass)
-        np.testing.assert_allclose(model.body_inertia[b.id], sorted(box_inertia(mass, size), reverse=True)
-                                   if False else model.body_inertia[b.id])
         np.testing.assert_allclose(sorted(model.body_inertia[b.id]), sorted(box_inertia(mass, size)), rtol=1e-12)
         np.testing.assert_allclose(model.body_ipos[b.id], 0.0, atol=1e-15)
 
@@ -101,7 +101,7 @@ def test_the_sponge_gives_way_more_than_a_brick():
                             sponges=(SpongeConfig("sponge", (0.75, -0.3), **same),))
     ep, controller = world_episode(objects, 1.0)
     loop.run(ep, controller)
-    d, m = ep.data, ep.model
+    d = ep.data
     sink = {n: 0.775 + 0.02 - d.body(n).xpos[2] for n in ("box", "sponge")}
     assert sink["sponge"] > 3 * sink["box"] and sink["sponge"] < 0.01, sink
 

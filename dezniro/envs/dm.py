@@ -24,6 +24,7 @@ import collections
 from collections.abc import Sequence
 from typing import Any
 
+import dm_env
 import mujoco
 import numpy as np
 from dm_control.mujoco import Physics
@@ -141,6 +142,15 @@ def load(name_or_path: str, overrides: Sequence[str] = (), seed: int | None = No
     return make(load_scenario(name_or_path, overrides), seed)
 
 
-def model_of(env: control.Environment) -> mujoco.MjModel:
-    """The compiled model an environment steps."""
-    return env.physics.model.ptr
+def play_scripted(env: control.Environment) -> tuple[dm_env.TimeStep, int]:
+    """Run one episode with the scenario's own controller choosing every action (as ``run-scenario`` does);
+    returns the last TimeStep and the number of steps."""
+    task: EpisodeTask = env.task
+    ts = env.reset()
+    controller, data = task.setup.controller, task.setup.episode.data
+    controller.reset(task.setup.episode.model, data)
+    steps = 0
+    while not ts.last():
+        ts = env.step(controller(data))
+        steps += 1
+    return ts, steps

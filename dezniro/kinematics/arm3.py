@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.kinematics.dh import DHRow, forward_kinematics
 from dezniro.errors import UnreachableError
+from dezniro.kinematics.dh import DHRow, forward_kinematics
 
 L0_M = 1.0  # base column height, from the lab sheet
 L1_M = 1.0  # first link, from the lab sheet

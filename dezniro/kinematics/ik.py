@@ -18,8 +18,8 @@ from numpy.typing import NDArray
 
 from dezniro.errors import DezniroError
 from dezniro.kinematics.euler import rotation_from_rpy
-from dezniro.robots.denir import ARMS, joint_dof_indices
 from dezniro.names import subtree_geoms
+from dezniro.robots.denir import ARMS, joint_dof_indices
 
 POSITION_TOLERANCE_M = 1e-4  # 0.1 mm: the servos, not the solver, should set the placing error
 ORIENTATION_TOLERANCE_RAD = math.radians(0.1)

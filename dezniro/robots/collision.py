@@ -26,7 +26,6 @@ AFFINITY = {WORLD: ROBOT | OBJECT, ROBOT: WORLD | ROBOT | OBJECT, OBJECT: WORLD 
 CollisionClass = Literal["world", "robot", "object"]
 BITS: dict[CollisionClass, int] = {"world": WORLD, "robot": ROBOT, "object": OBJECT}
 COLLISION_GROUP = 3
-VISUAL_GROUP = 2
 
 
 def set_class(geom: mujoco.MjsGeom, cls: CollisionClass) -> None:
@@ -34,13 +33,6 @@ def set_class(geom: mujoco.MjsGeom, cls: CollisionClass) -> None:
     geom.contype = BITS[cls]
     geom.conaffinity = AFFINITY[BITS[cls]]
     geom.group = COLLISION_GROUP
-
-
-def set_visual(geom: mujoco.MjsGeom) -> None:
-    """Make a geom visual only."""
-    geom.contype = 0
-    geom.conaffinity = 0
-    geom.group = VISUAL_GROUP
 
 
 def follows_scheme(contype: int, conaffinity: int) -> bool:

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.robots.collision import set_class, set_visual
+from dezniro.robots.collision import set_class
 from dezniro.sim.episode import WorldChange
 
 Vec2 = tuple[float, float]
@@ -103,8 +103,10 @@ class ObjectsConfig:
     spheres: tuple[SphereConfig, ...] = ()
 
     def names(self) -> list[str]:
-        """Every object's name (a wall's bricks are ``<wall>/r<row>c<col>``)."""
-        return [o.name for o in (*self.bricks, *self.walls, *self.sponges, *self.spheres)]
+        """Every object's name as the file gives it (a wall's bricks are then ``<wall>/r<row>c<col>``)."""
+        kinds: tuple[tuple[BrickConfig | WallConfig | SpongeConfig | SphereConfig, ...], ...] = (
+            self.bricks, self.walls, self.sponges, self.spheres)
+        return [o.name for kind in kinds for o in kind]
 
 
 def box_inertia(mass_kg: float, size_m: Vec3) -> list[float]:

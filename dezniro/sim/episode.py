@@ -19,7 +19,7 @@ Nothing outside writes ``data``: ``data`` is exposed for reading (controllers, p
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -96,7 +96,7 @@ class Episode:
         initial_state: InitialState | None = None,
         observers: Sequence[Observer] = (),
         changes: Sequence[WorldChange] = (),
-        groups: dict[str, tuple[str, ...]] | None = None,
+        groups: Mapping[str, tuple[str, ...]] | None = None,
     ) -> None:
         if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             raise ScenarioError("the step loop splits mj_step into mj_step1/mj_step2, which RK4 does not allow")

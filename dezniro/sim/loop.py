@@ -8,8 +8,12 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import mujoco
+import numpy as np
+from numpy.typing import NDArray
 
 from dezniro.sim.episode import HEALTH_CHECK_TICKS, Episode
+
+Command = Sequence[float] | NDArray[np.float64]
 
 
 class Controller(Protocol):
@@ -18,8 +22,8 @@ class Controller(Protocol):
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Resolve names and allocate buffers; called once before the first tick."""
 
-    def __call__(self, data: mujoco.MjData) -> Sequence[float]:
-        """The command for this tick."""
+    def __call__(self, data: mujoco.MjData) -> Command:
+        """The command for this tick (one value per actuator it drives)."""
         ...
 
 

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any, ClassVar, Generic, Protocol, TypeVar
 
 import mujoco
-import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.errors import ModelError, ScenarioError
@@ -145,13 +144,3 @@ def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
     if recorder is not None:
         recorder.finish()
     return setup.logger.arrays()
-
-
-def new_data(model: mujoco.MjModel) -> mujoco.MjData:
-    """A fresh MjData (its state is set at the episode's reset)."""
-    return mujoco.MjData(model)
-
-
-def zeros_like_time(arrays: Arrays) -> NDArray[np.float64]:
-    """A zero series as long as the log."""
-    return np.zeros(len(arrays["time"]))

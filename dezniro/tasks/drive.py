@@ -18,14 +18,31 @@ from dezniro.errors import DezniroError
 from dezniro.names import resolve, subtree_geoms
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.planners import Plan
-from dezniro.scenario import Scenario
 from dezniro.robots.denir import BASE_ROOT, arm_qpos
+from dezniro.scenario import Scenario
 from dezniro.scenes import arena
 from dezniro.sim.episode import Episode
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import Marker
-from dezniro.tasks.base import Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, compile_checked, simulate
-from dezniro.tasks.plan import PlanParams, cspace_of, make_plan, plan_metric_names, plan_summary, validate_plan, write_path_csv
+from dezniro.tasks.base import (
+    Arrays,
+    Metrics,
+    RunContext,
+    Setup,
+    SimulationParams,
+    TaskResult,
+    compile_checked,
+    simulate,
+)
+from dezniro.tasks.plan import (
+    PlanParams,
+    cspace_of,
+    make_plan,
+    plan_metric_names,
+    plan_summary,
+    validate_plan,
+    write_path_csv,
+)
 
 DRIVE_METRICS = ("reached_goal", "goal_error_m", "time_to_goal_s", "base_obstacle_contacts", "duration_s",
                  "driven_length_m")

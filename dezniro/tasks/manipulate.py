@@ -104,7 +104,7 @@ class ManipulateTask:
             if group not in groups:
                 raise ScenarioError(f"{src}: key 'controllers.{group}': no such actuator group; "
                                     f"valid: {', '.join(groups)}")
-        free = [o.name for o in (*p.bricks, *p.sponges)]
+        free = [o.name for o in p.bricks] + [o.name for o in p.sponges]
         names_seen = p.objects().names()
         dupes = sorted({n for n in names_seen if names_seen.count(n) > 1})
         if dupes:
@@ -173,7 +173,8 @@ class ManipulateTask:
             key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
         watch["arm_arm"] = (arms["left"], arms["right"])
         watch["arm_table"] = (arms["left"] + arms["right"], geom[probe.support])
-        free = {o.name: o for o in (*p.bricks, *p.sponges)}
+        free: dict[str, BrickConfig | SpongeConfig] = {o.name: o for o in p.bricks}
+        free.update({o.name: o for o in p.sponges})
         free_qpos = {name: int(model.jnt_qposadr[model.joint(name).id]) for name in free}
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
