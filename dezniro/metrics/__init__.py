@@ -1,1 +1,1 @@
-"""Metrics computed from logged simulation state."""
+"""Did it work: metrics computed from the logged simulation state (step responses, manipulation contacts)."""

@@ -1,1 +1,2 @@
-"""The simulation core: model building, the one step loop, and its observers."""
+"""Who owns time: the episode (reset, step, done), the one run loop over it, the trajectory logger and the
+video recorder."""
