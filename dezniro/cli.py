@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -86,8 +87,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
     if args.list:
-        for name, path in scenario_mod.scenario_files().items():
-            print(f"{name:28s} {scenario_mod.describe(path)}")
+        try:
+            for name, path in scenario_mod.scenario_files().items():
+                print(f"{name:28s} {scenario_mod.describe(path)}")
+            sys.stdout.flush()
+        except BrokenPipeError:  # the reader (e.g. `| head`) stopped reading: not an error of ours
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     if not args.scenario:
         print("run-scenario: error: give a scenario name or path (see --list)", file=sys.stderr)

@@ -39,10 +39,11 @@ from dezniro.sim import loop
 from dezniro.sim.episode import HEALTH_CHECK_TICKS, check_health
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks import load, simulated, task_of
-from dezniro.tasks.base import HEADLESS, Setup, simulate
+from dezniro.tasks.base import HEADLESS, RunContext, Setup, simulate
 from dezniro.tasks.plan import make_plan
 
 REPEATS = 7
+ALL_CORES = RunContext(out_dir=None, video=False, jobs=0)  # headless, a sweep's rows on every core (the CLI's default)
 
 
 def previous_loop(model: mujoco.MjModel, data: mujoco.MjData, controller: Any, observers: Sequence[Any],
@@ -149,7 +150,7 @@ def bench_realtime() -> dict[str, dict[str, float]]:
         walls, sim = [], 0.0
         for _ in range(3 if name.startswith(("drive", "brick", "pick")) else 5):
             t0 = time.perf_counter()
-            sim = task_of(sc).run(sc, HEADLESS).sim_time_s
+            sim = task_of(sc).run(sc, ALL_CORES).sim_time_s
             walls.append(time.perf_counter() - t0)
         wall = min(walls)  # best of N: the run's own cost, least disturbed by the shared machine
         out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}

@@ -123,6 +123,11 @@ def test_stepping_from_outside_equals_the_run_loop(arm_model):
         steps += 1
     ep2.finish()
     assert steps == 50 and ep2.data.qpos.tobytes() + ep2.data.qvel.tobytes() == expected
+    ep2.reset()  # and one tick at a time through step(command), as a policy does
+    sine.reset(arm_model, ep2.data)
+    while not ep2.done:
+        ep2.step(sine(ep2.data))
+    assert ep2.tick == 50 and ep2.data.qpos.tobytes() + ep2.data.qvel.tobytes() == expected
 
 
 def test_reset_restarts_the_episode(arm_model):

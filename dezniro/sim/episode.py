@@ -8,6 +8,9 @@ The episode owns time. Per control tick, in this order::
                         observers see the state at t and the command applied from t,
                         mj_step2, mj_step for the remaining substeps, mj_step1 for the next tick
 
+``run_ticks(controller, k)`` runs k such ticks, each commanded by the controller; ``step(command)`` is one of
+them. ``apply`` and ``advance`` are a tick's two halves, for dm_control's Physics, which integrates itself.
+
 This is MuJoCo's own ``mj_step`` split in two (valid for the Euler and implicit integrators, not RK4), the
 same sequence as dm_control's ``Physics.step`` with ``legacy_step``: so a dm_env environment stepping this
 episode integrates the very same trajectory. The physics timestep comes from the model; the control period
@@ -113,7 +116,7 @@ class Episode:
         self._tick = 0
         self._pending: list[WorldChange] = []
         self.seed = 0
-        self._bind_step()
+        self._bind()
 
     @property
     def done(self) -> bool:
@@ -133,7 +136,7 @@ class Episode:
         mujoco.mj_step1(model, data)
         for obs in self.observers:
             obs.reset(model, data, self.n_ticks + 1)
-        self._bind_step()
+        self._bind()
 
     def apply(self, command: Sequence[float] | np.ndarray) -> None:
         """The first half of a tick: due world changes, the command into ``ctrl``, the observers."""
@@ -156,12 +159,16 @@ class Episode:
             check_health(data)
 
     def step(self, command: Sequence[float] | np.ndarray) -> None:
-        """One control tick: ``apply`` then ``advance``. ``reset`` replaces this with the same work bound to
-        local names (``_bind_step``): it is the hot path, and attribute lookups cost as much as the arm's PID."""
-        self.apply(command)
-        self.advance()
+        """One control tick with ``command`` (for whoever steps the episode from outside: a policy, a viewer)."""
+        self.run_ticks(lambda data: command, 1)
 
-    def _bind_step(self) -> None:
+    def run_ticks(self, decide: Callable[[mujoco.MjData], Sequence[float] | np.ndarray], ticks: int) -> None:
+        """``ticks`` control ticks, each commanded by ``decide(data)`` (a controller). ``reset`` binds this to
+        the episode's model and data (``_bind``): it is the hot path, where attribute lookups and one Python
+        call per tick cost as much as the arm's whole PID."""
+        raise RuntimeError("reset the episode first")
+
+    def _bind(self) -> None:
         model, data, ctrl = self.model, self.data, self.data.ctrl
         observers = tuple(self.observers)
         step1, step2, mj_step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
@@ -170,30 +177,31 @@ class Episode:
         tick = self._tick
         has_changes = bool(self._pending)
 
-        def step(command: Sequence[float] | np.ndarray) -> None:
+        def run_ticks(decide: Callable[[mujoco.MjData], Sequence[float] | np.ndarray], ticks: int) -> None:
             nonlocal tick
-            if has_changes and episode._pending and data.time + 1e-9 >= episode._next_change_s:
-                episode._apply_changes()
-            ctrl[:] = command
-            for obs in observers:
-                obs(data)
-            step2(model, data)
-            if rest:
-                mj_step(model, data, rest)
-            step1(model, data)
-            tick += 1
-            if not tick % HEALTH_CHECK_TICKS:
+            for _ in range(ticks):
+                if has_changes and episode._pending and data.time + 1e-9 >= episode._next_change_s:
+                    episode._apply_changes()
+                ctrl[:] = decide(data)
+                for obs in observers:
+                    obs(data)
+                step2(model, data)
+                if rest:
+                    mj_step(model, data, rest)
+                step1(model, data)
+            before, tick = tick, tick + ticks
+            if before // HEALTH_CHECK_TICKS != tick // HEALTH_CHECK_TICKS:
                 check_health(data)
 
-        def ticks() -> int:
+        def ticks_run() -> int:
             return tick
 
         def set_ticks(value: int) -> None:
             nonlocal tick
             tick = value
 
-        self.step = step  # type: ignore[method-assign]
-        self._ticks, self._set_ticks = ticks, set_ticks
+        self.run_ticks = run_ticks  # type: ignore[method-assign]
+        self._ticks, self._set_ticks = ticks_run, set_ticks
 
     @property
     def tick(self) -> int:

@@ -46,10 +46,9 @@ def run(
     episode.reset(seed)
     data = episode.data
     controller.reset(episode.model, data)
-    step, n = episode.step, episode.n_ticks
+    n = episode.n_ticks
     for chunk in range(0, n, HEALTH_CHECK_TICKS):
-        for _ in range(min(HEALTH_CHECK_TICKS, n - chunk)):
-            step(controller(data))
+        episode.run_ticks(controller, min(HEALTH_CHECK_TICKS, n - chunk))
         if progress is not None:
             progress(chunk / n)
     episode.finish()
