@@ -84,33 +84,32 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         episode = self.setup.episode
         episode.data = physics.data.ptr
         episode.reset(self.seed)
+        self._steps, self._n = 0, episode.n_ticks
+        data = episode.data
+        qpos, qvel, xpos = data.qpos, data.qvel, data.site_xpos
+        self._obs_plan = [(f"{g}/qpos", qpos, self._qadr[g]) for g in self._groups]
+        self._obs_plan += [(f"{g}/qvel", qvel, self._dadr[g]) for g in self._groups]
+        self._obs_plan += [(f"site/{name}", xpos, np.intp(sid)) for name, sid in self._sites]
 
     def before_step(self, action: Any, physics: Physics) -> None:
         self.setup.episode.apply(action)
 
     def after_step(self, physics: Physics) -> None:
-        episode = self.setup.episode
-        episode.tick += 1
-        if episode.done:
+        self._steps += 1
+        if self._steps >= self._n:
+            episode = self.setup.episode
+            episode.tick = self._steps
             episode.finish()
             arrays = self.setup.logger.arrays()
             self.metrics = self.task.measure(self.scenario, self.setup, arrays)
-        elif not episode.tick % 50:
-            check_health(episode.data)
+        elif not self._steps % 50:
+            check_health(self.setup.episode.data)
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         return self._action_spec
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict[str, np.ndarray]:
-        data = self.setup.episode.data
-        obs: collections.OrderedDict[str, np.ndarray] = collections.OrderedDict()
-        qpos, qvel, xpos = data.qpos, data.qvel, data.site_xpos
-        for g in self._groups:
-            obs[f"{g}/qpos"] = qpos.take(self._qadr[g])
-            obs[f"{g}/qvel"] = qvel.take(self._dadr[g])
-        for name, sid in self._sites:
-            obs[f"site/{name}"] = xpos[sid].copy()
-        return obs
+        return collections.OrderedDict([(key, source.take(index, axis=0)) for key, source, index in self._obs_plan])
 
     def get_reward(self, physics: Physics) -> float:
         if self.metrics is None:
@@ -119,7 +118,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         return 1.0 if not any(failures) else 0.0
 
     def get_termination(self, physics: Physics) -> float | None:
-        return 1.0 if self.setup.episode.done else None
+        return 1.0 if self._steps >= self._n else None
 
     def observation_spec(self, physics: Physics) -> collections.OrderedDict[str, specs.Array]:
         return collections.OrderedDict(

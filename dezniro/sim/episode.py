@@ -143,8 +143,8 @@ class Episode:
         data = self.data
         if self._pending and data.time + 1e-9 >= self._next_change_s:
             self._apply_changes()
-        data.ctrl[:] = command
-        for obs in self.observers:
+        self._ctrl[:] = command
+        for obs in self._observers:
             obs(data)
 
     def advance(self) -> None:
@@ -171,6 +171,7 @@ class Episode:
     def _bind(self) -> None:
         model, data, ctrl = self.model, self.data, self.data.ctrl
         observers = tuple(self.observers)
+        self._ctrl, self._observers = ctrl, observers
         step1, step2, mj_step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
         rest = self.substeps - 1
         episode = self
