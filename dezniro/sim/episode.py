@@ -163,10 +163,9 @@ class Episode:
         self.run_ticks(lambda data: command, 1)
 
     def run_ticks(self, decide: Callable[[mujoco.MjData], Sequence[float] | np.ndarray], ticks: int) -> None:
-        """``ticks`` control ticks, each commanded by ``decide(data)`` (a controller). ``reset`` binds this to
-        the episode's model and data (``_bind``): it is the hot path, where attribute lookups and one Python
-        call per tick cost as much as the arm's whole PID."""
-        raise RuntimeError("reset the episode first")
+        """``ticks`` control ticks, each commanded by ``decide(data)`` (a controller). The constructor and
+        ``reset`` replace this method with the same work bound to the episode's model and data (``_bind``): it
+        is the hot path, where attribute lookups and one Python call per tick cost as much as the arm's PID."""
 
     def _bind(self) -> None:
         model, data, ctrl = self.model, self.data, self.data.ctrl
