@@ -87,7 +87,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         self._steps, self._n = 0, episode.n_ticks
         data = episode.data
         qpos, qvel, xpos = data.qpos, data.qvel, data.site_xpos
-        self._obs_plan = [(f"{g}/qpos", qpos, self._qadr[g]) for g in self._groups]
+        self._obs_plan: list[tuple[str, np.ndarray, Any]] = [(f"{g}/qpos", qpos, self._qadr[g]) for g in self._groups]
         self._obs_plan += [(f"{g}/qvel", qvel, self._dadr[g]) for g in self._groups]
         self._obs_plan += [(f"site/{name}", xpos, np.intp(sid)) for name, sid in self._sites]
 
