@@ -8,7 +8,7 @@ import pytest
 
 from dezniro import runner
 from dezniro.scenario import scenario_files, with_duration
-from dezniro.tasks import load
+from dezniro.tasks import load, task_of
 
 NAMES = sorted(scenario_files())
 
@@ -31,6 +31,10 @@ def test_scenario_meets_its_criteria(name, tmp_path):
     failures = [c.failure(metrics.get(c.metric)) for c in sc.common.success]
     assert (not any(failures)) is metrics["success"]
     assert report.exit_code == (0 if metrics["success"] else 1)
+    # Every metric written is one the task declares (criteria are checked against the declaration at load).
+    header = {"scenario", "seed", "task", "success", "reason", "diverged", "interrupted"}
+    undeclared = set(metrics) - header - task_of(sc).metric_names(sc)
+    assert not undeclared, undeclared
 
 
 def test_payload_with_old_gains_fails_on_joints_1_and_2(tmp_path):
