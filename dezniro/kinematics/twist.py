@@ -1,0 +1,76 @@
+"""The velocity-control lab's maths (tasks D–G): quaternions, the twist between two poses, the damped
+pseudoinverse, the null-space projector, and a link's Jacobian padded to the arm's seven columns.
+
+Quaternions are (w, x, y, z), unit, Hamilton product, as MuJoCo's. Angular velocities are in the world frame
+(the rows of MuJoCo's ``mj_jacSite``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vec = NDArray[np.float64]
+
+
+def quat_mul(a: Vec, b: Vec) -> Vec:
+    """The Hamilton product a ⊗ b of two quaternions (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])
+
+
+def quat_conj(q: Vec) -> Vec:
+    """The conjugate (w, −x, −y, −z): the inverse of a unit quaternion."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def axis_angle(q: Vec) -> tuple[Vec, float]:
+    """A unit quaternion as a rotation axis r (unit) and an angle θ [rad] wrapped to (−π, π].
+
+    The angle of q and of −q (the same rotation) wrap to the same rotation vector r θ.
+    """
+    w = float(q[0])
+    v = np.asarray(q[1:], dtype=float)
+    s = float(np.linalg.norm(v))
+    if s < 1e-15:
+        return np.array([1.0, 0.0, 0.0]), 0.0
+    theta = 2.0 * math.atan2(s, w)  # in [0, 2π]
+    if theta > math.pi:
+        theta -= 2.0 * math.pi
+    return v / s, theta
+
+
+def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
+    """The lab's task D: the twist [dP, ω] [m/s, rad/s] that reaches (p_des, q_des) from (p, q) in dt_s.
+
+    dP = (P_des − P)/Δt; Δq = q_des ⊗ q⁻¹ as axis r and angle θ; ω = r θ / Δt.
+    """
+    r, theta = axis_angle(quat_mul(q_des, quat_conj(q)))
+    return np.concatenate([(np.asarray(p_des, dtype=float) - np.asarray(p, dtype=float)) / dt_s, r * theta / dt_s])
+
+
+def dpinv(j: Vec, eps: float) -> Vec:
+    """The lab's damped pseudoinverse J⁺ = Jᵀ (J Jᵀ + ε I)⁻¹ (task E), ε > 0."""
+    j = np.asarray(j, dtype=float)
+    return j.T @ np.linalg.solve(j @ j.T + eps * np.eye(j.shape[0]), np.eye(j.shape[0]))
+
+
+def nullspace(j: Vec, j_pinv: Vec) -> Vec:
+    """The null-space projector N = I − J⁺ J (task F): q̇₁ + N q̇₂ leaves J q̇₁ unchanged."""
+    return np.eye(j.shape[1]) - j_pinv @ j
+
+
+def padded(j_link: Vec, columns: int) -> Vec:
+    """A link's Jacobian over its first joints (6 x k) padded with zero columns to 6 x ``columns`` (task G ii:
+    the elbow's 6x4 to the arm's 6x7)."""
+    out = np.zeros((j_link.shape[0], columns))
+    out[:, : j_link.shape[1]] = j_link
+    return out
