@@ -58,6 +58,32 @@ def plot_arm_run(arrays: Mapping[str, NDArray[np.float64]], joints: Sequence[str
     return files
 
 
+def plot_tracking(arrays: Mapping[str, NDArray[np.float64]], side: str, out_dir: Path) -> list[str]:
+    """The velocity lab's tracking figure: desired and actual hand position per axis, and the position and
+    orientation error over time."""
+    t = arrays["time"]
+    pos, ref = arrays[f"pos/{side}/tcp"], arrays["target/tcp_pos"]
+    quat, qref = arrays[f"quat/{side}/tcp"], arrays["target/tcp_quat"]
+    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    for k, axis in enumerate("xyz"):
+        axes[k].plot(t, ref[:, k], "--", lw=1.2, label="desired")
+        axes[k].plot(t, pos[:, k], lw=1.0, label="actual")
+        axes[k].set_ylabel(f"{axis} [m]")
+        axes[k].grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[3].plot(t, np.linalg.norm(pos - ref, axis=1) * 1e3)
+    axes[3].set_ylabel("position error [mm]")
+    axes[3].grid(alpha=0.3)
+    angle = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(quat * qref, axis=1)), 0.0, 1.0)))
+    axes[4].plot(t, angle)
+    axes[4].set_ylabel("orientation error [deg]")
+    axes[4].set_xlabel("time [s]")
+    axes[4].grid(alpha=0.3)
+    fig.suptitle(f"{side} hand: reference and measured")
+    fig.tight_layout()
+    return [save(fig, out_dir / "tracking.png")]
+
+
 def plot_sweep(
     runs: Sequence[Mapping[str, NDArray[np.float64]]], labels: Sequence[str], joints: Sequence[str], out_dir: Path
 ) -> list[str]:

@@ -140,6 +140,30 @@ def bench_env(name: str) -> dict[str, float]:
             "fixed_cost_us_per_step": (e - p) * 1e6}
 
 
+def bench_controller_cost(name: str) -> dict[str, float]:
+    """The velocity controller's cost per tick (twist, Jacobian, pseudoinverse, projection; or mink's QP) against
+    one physics step of the same model, timed on the states of one run."""
+    sc, setup = _fresh(name)
+    ep, controller = setup.episode, setup.controller
+    ep.reset(sc.seed)
+    controller.reset(ep.model, ep.data)
+    arm = controller.controllers[f"{sc.params.arm}_arm"]  # type: ignore[attr-defined]
+    calls, steps = [], []
+    m, d = ep.model, ep.data
+    for _ in range(ep.n_ticks):
+        t0 = time.perf_counter()
+        arm(d)
+        calls.append(time.perf_counter() - t0)
+        ep.apply(controller(d))
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d)  # one physics step of the tick's five, timed alone
+        steps.append(time.perf_counter() - t0)
+        mujoco.mj_step(m, d, ep.substeps - 2)
+        mujoco.mj_step1(m, d)
+    c, p = statistics.median(calls), statistics.median(steps)
+    return {"controller_us_per_tick": c * 1e6, "physics_step_us": p * 1e6, "ratio": c / p}
+
+
 def bench_realtime() -> dict[str, dict[str, float]]:
     """Sim seconds per wall second of every scenario that simulates, headless (planning included for drive)."""
     out: dict[str, dict[str, float]] = {}
@@ -245,6 +269,9 @@ def main() -> int:
         "step_loop_brick_pass": bench_step_loop("brick-pass"),
         "env_arm_pid": bench_env("arm-pid"),
         "env_brick_pass": bench_env("brick-pass"),
+        "controller_pinv": bench_controller_cost("velocity-elbow-avoid"),
+        "controller_pinv_circle": bench_controller_cost("velocity-circle"),
+        "controller_mink": bench_controller_cost("velocity-circle-mink"),
         "realtime": bench_realtime(),
         "robustness_brick_pass": bench_robustness(),
         "planning": bench_planning(),
@@ -264,6 +291,12 @@ def main() -> int:
         print(f"| step loop, {label}, against the previous loop (µs/tick) | {r['ours_us_per_tick']:.2f} | previous "
               f"{r['previous_loop_us_per_tick']:.2f} ({r['previous_ratio_vs_mj_step']:.2f}x raw) | "
               f"{r['ratio_vs_previous_loop']:.3f}x | ≤ 1.05x |")
+    rows = (("pinv", "twist + J+ + null space, velocity-elbow-avoid"), ("pinv_circle", "twist + J+, velocity-circle"),
+            ("mink", "mink QP, velocity-circle-mink"))
+    for label, what in rows:
+        c = results[f"controller_{label}"]
+        print(f"| velocity controller per tick, {what} (µs) | {c['controller_us_per_tick']:.1f} | one physics step "
+              f"{c['physics_step_us']:.1f} | {c['ratio']:.2f}x | ≤ 3x |")
     for label in ("arm_pid", "brick_pass"):
         e = results[f"env_{label}"]
         print(f"| dm_env step, {label.replace('_', '-')} (µs/step) | {e['env_us_per_step']:.1f} | plain episode "
@@ -274,7 +307,8 @@ def main() -> int:
           f"{v2['bare_ms_per_frame']:.1f} | {v2['ratio']:.2f}x | |")
     print(f"| brick-pass robustness (perturbed start) | {rb['succeeded']} / {rb['seeds']} seeds | | | ≥ 19 / 20 |")
     for name, r in results["realtime"].items():
-        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x"}.get(name, "≥ 200x")
+        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x"}.get(
+            name, "≥ 30x" if name.startswith("velocity") else "≥ 200x")
         print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
               f"{r['realtime_factor']:.0f}x | {target} |")
     print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] |")

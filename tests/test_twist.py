@@ -71,6 +71,14 @@ def test_damped_pseudoinverse_tends_to_numpy_pinv():
         assert np.abs(dpinv(j, 1e-2) - np.linalg.pinv(j)).max() > 1e-6, "the damping must act"
 
 
+def test_projector_equals_its_product_form():
+    """The controller applies N q̇₂ as q̇₂ − J⁺ (J q̇₂): the same vector."""
+    for _ in range(20):
+        j, qd2 = RNG.normal(size=(6, 7)), RNG.normal(size=7)
+        jp = dpinv(j, 1e-10)
+        np.testing.assert_allclose(nullspace(j, jp) @ qd2, qd2 - jp @ (j @ qd2), atol=1e-12)
+
+
 def test_nullspace_residual_is_the_damping_alone():
     """J N = ε (J Jᵀ + ε I)⁻¹ J: bounded by ε / σ_min, and linear in ε (so it vanishes as ε → 0)."""
     for _ in range(20):

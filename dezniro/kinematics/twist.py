@@ -17,8 +17,8 @@ Vec = NDArray[np.float64]
 
 def quat_mul(a: Vec, b: Vec) -> Vec:
     """The Hamilton product a ⊗ b of two quaternions (w, x, y, z)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
+    aw, ax, ay, az = (float(c) for c in a)
+    bw, bx, by, bz = (float(c) for c in b)
     return np.array([
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
@@ -37,15 +37,14 @@ def axis_angle(q: Vec) -> tuple[Vec, float]:
 
     The angle of q and of −q (the same rotation) wrap to the same rotation vector r θ.
     """
-    w = float(q[0])
-    v = np.asarray(q[1:], dtype=float)
-    s = float(np.linalg.norm(v))
+    w, x, y, z = (float(c) for c in q)
+    s = math.sqrt(x * x + y * y + z * z)  # floats, not numpy: this runs every control tick on 3 numbers
     if s < 1e-15:
         return np.array([1.0, 0.0, 0.0]), 0.0
     theta = 2.0 * math.atan2(s, w)  # in [0, 2π]
     if theta > math.pi:
         theta -= 2.0 * math.pi
-    return v / s, theta
+    return np.array([x / s, y / s, z / s]), theta
 
 
 def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
@@ -54,13 +53,20 @@ def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
     dP = (P_des − P)/Δt; Δq = q_des ⊗ q⁻¹ as axis r and angle θ; ω = r θ / Δt.
     """
     r, theta = axis_angle(quat_mul(q_des, quat_conj(q)))
-    return np.concatenate([(np.asarray(p_des, dtype=float) - np.asarray(p, dtype=float)) / dt_s, r * theta / dt_s])
+    k = theta / dt_s
+    return np.array([(p_des[0] - p[0]) / dt_s, (p_des[1] - p[1]) / dt_s, (p_des[2] - p[2]) / dt_s,
+                     r[0] * k, r[1] * k, r[2] * k])
 
 
 def dpinv(j: Vec, eps: float) -> Vec:
-    """The lab's damped pseudoinverse J⁺ = Jᵀ (J Jᵀ + ε I)⁻¹ (task E), ε > 0."""
+    """The lab's damped pseudoinverse J⁺ = Jᵀ (J Jᵀ + ε I)⁻¹ (task E), ε > 0.
+
+    Computed as (A⁻¹ J)ᵀ with A = J Jᵀ + ε I, the same matrix since A is symmetric: one solve, no inverse.
+    """
     j = np.asarray(j, dtype=float)
-    return j.T @ np.linalg.solve(j @ j.T + eps * np.eye(j.shape[0]), np.eye(j.shape[0]))
+    a = j @ j.T
+    a.flat[:: a.shape[0] + 1] += eps
+    return np.asarray(np.linalg.solve(a, j).T, dtype=np.float64)
 
 
 def nullspace(j: Vec, j_pinv: Vec) -> Vec:

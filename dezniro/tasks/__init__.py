@@ -13,9 +13,11 @@ from dezniro.tasks.drive import DriveTask
 from dezniro.tasks.gain_sweep import GainSweepTask
 from dezniro.tasks.manipulate import ManipulateTask
 from dezniro.tasks.plan import PlanTask
+from dezniro.tasks.velocity import VelocityTask
 
 TASKS: dict[str, Task[Any]] = {
-    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), ManipulateTask())
+    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), ManipulateTask(),
+                                 VelocityTask())
 }
 
 

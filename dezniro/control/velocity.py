@@ -1,0 +1,217 @@
+"""Velocity control of one arm (the lab's tasks D–G) through its joint velocity servos.
+
+``TwistPinv`` is the lab's law: the twist from the hand's pose to the reference's next pose, q̇₁ = J⁺ T with
+the damped pseudoinverse, plus a secondary task q̇₂ in the null space, q̇ = q̇₁ + N q̇₂ (or q̇₁ + q̇₂ with the
+projection switched off, to show why it is there). ``MinkVelocity`` solves the same frame task as a QP with
+mink each tick. Both keep the joint limits by zeroing a joint's velocity that would push it further past
+``LIMIT_MARGIN_RAD`` of its range, and scale the whole q̇ down (direction kept) when a joint would exceed its
+speed limit (the servo's control range).
+
+``CommandStream`` is the robot's command interface: when the controller stops sending (returns None, as after
+Ctrl-C), the velocity servos keep the last command, as the lab saw; with a watchdog, a deadline missed by
+``watchdog_s`` commands zero velocity instead, and the arm comes to rest.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Protocol
+
+import mink
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.control.cartesian import PoseTrajectory, min_jerk
+from dezniro.kinematics.twist import dpinv, padded, twist
+from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
+
+Vec = NDArray[np.float64]
+LIMIT_MARGIN_RAD = 0.01
+ELBOW_JOINTS = 4  # S0, S1, E0, E1 move the elbow
+
+
+class ArmState:
+    """One arm's indices and limits in a model, and its hand's pose and Jacobians read from MjData."""
+
+    def __init__(self, model: mujoco.MjModel, side: str) -> None:
+        self.model = model
+        self.side = side
+        self.qadr = np.array(joint_qpos_indices(model, side))
+        self.dofs = np.array(joint_dof_indices(model, side))
+        self.site = model.site(f"{side}/tcp").id
+        self.elbow = model.body(f"{side}/e1").id
+        joints = [model.joint(f"{side}/{j}").id for j in ARM_JOINTS]
+        self.lo, self.hi = model.jnt_range[joints].T.copy()
+        acts = [model.actuator(f"{side}/{j}").id for j in ARM_JOINTS]
+        self.speed = np.abs(model.actuator_ctrlrange[acts]).min(axis=1)
+        self._inv_speed = (1.0 / self.speed).tolist()
+        self.hi_margin = (self.hi - LIMIT_MARGIN_RAD).tolist()
+        self.lo_margin = (self.lo + LIMIT_MARGIN_RAD).tolist()
+        self._jac = np.zeros((6, model.nv))  # linear rows, then angular: mj_jac* write into the two halves
+        self._jp, self._jr = self._jac[:3], self._jac[3:]
+        self._quat = np.zeros(4)
+
+    def pose(self, data: mujoco.MjData) -> tuple[Vec, Vec]:
+        """The hand's (TCP site's) position [m] and orientation (w, x, y, z)."""
+        mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
+        return data.site_xpos[self.site].copy(), self._quat.copy()
+
+    def hand_jacobian(self, data: mujoco.MjData) -> Vec:
+        """The 6x7 TCP Jacobian (linear rows, then angular) over this arm's joints."""
+        mujoco.mj_jacSite(self.model, data, self._jp, self._jr, self.site)
+        return self._jac[:, self.dofs]
+
+    def elbow_jacobian(self, data: mujoco.MjData) -> Vec:
+        """The lab's elbow Jacobian: 6x4 over S0–E1, padded with zero columns to 6x7."""
+        mujoco.mj_jacBody(self.model, data, self._jp, self._jr, self.elbow)
+        return padded(self._jac[:, self.dofs[:ELBOW_JOINTS]], 7)
+
+    def limit(self, qd: Vec, q: Vec) -> Vec:
+        """Joint limits (no velocity past them) and speed limits (scale the whole q̇, keeping its direction)."""
+        qd = qd.copy()
+        for i, (qi, v) in enumerate(zip(q.tolist(), qd.tolist())):  # 7 floats: a plain loop beats numpy here
+            if (qi >= self.hi_margin[i] and v > 0) or (qi <= self.lo_margin[i] and v < 0):
+                qd[i] = 0.0
+        scale = max(abs(v) * s for v, s in zip(qd.tolist(), self._inv_speed))
+        return qd / scale if scale > 1.0 else qd
+
+
+class Secondary(Protocol):
+    """A null-space task: the joint velocity q̇₂ it wants."""
+
+    def reset(self, arm: ArmState, data: mujoco.MjData) -> None: ...
+
+    def __call__(self, arm: ArmState, data: mujoco.MjData, q: Vec) -> Vec: ...
+
+
+class Posture:
+    """Task G i: q̇₂ = gain (q_des − q) / Δt, towards a desired configuration."""
+
+    def __init__(self, q_des: Vec, gain: float, dt_s: float) -> None:
+        self.q_des, self.gain, self.dt = np.asarray(q_des, dtype=float), gain, dt_s
+
+    def reset(self, arm: ArmState, data: mujoco.MjData) -> None:
+        pass
+
+    def __call__(self, arm: ArmState, data: mujoco.MjData, q: Vec) -> Vec:
+        return self.gain * (self.q_des - q) / self.dt
+
+
+class ElbowAway:
+    """Task G ii: move the elbow away from an obstacle within ``influence_m``: q̇₂ = J_elbow⁺ v_elbow, with the
+    linear rows of the padded elbow Jacobian and v_elbow of ``speed_m_s`` pointing away from the obstacle.
+
+    The speed ramps in over ``ramp_s`` (minimum jerk) from the moment the obstacle is first within reach: a
+    step of q̇₂ is a step of every joint's velocity, which the servos follow with different lags, so the hand
+    would move during the step (measured: 1.2 mm when a sphere appears, 6e-8 m once moving)."""
+
+    def __init__(self, obstacle: str, speed_m_s: float, influence_m: float, eps: float, ramp_s: float = 0.5) -> None:
+        self.obstacle, self.speed, self.influence, self.eps, self.ramp_s = obstacle, speed_m_s, influence_m, eps, ramp_s
+
+    def reset(self, arm: ArmState, data: mujoco.MjData) -> None:
+        self._body = arm.model.body(self.obstacle).id
+        self._seen_s: float | None = None
+
+    def __call__(self, arm: ArmState, data: mujoco.MjData, q: Vec) -> Vec:
+        away = data.xpos[arm.elbow] - data.xpos[self._body]
+        dist = math.sqrt(float(away @ away))
+        if dist > self.influence or dist < 1e-9:
+            return np.zeros(7)
+        if self._seen_s is None:
+            self._seen_s = data.time
+        ramp, _ = min_jerk((data.time - self._seen_s) / self.ramp_s)
+        j = arm.elbow_jacobian(data)[:3]
+        return dpinv(j, self.eps) @ (ramp * self.speed * away / dist)
+
+
+class TwistPinv:
+    """The lab's velocity law for one arm: q̇ = J⁺ T (+ N q̇₂), T the twist to the reference ``dt_s`` ahead."""
+
+    def __init__(self, side: str, reference: PoseTrajectory, dt_s: float, eps: float,
+                 secondary: Secondary | None = None, project: bool = True) -> None:
+        self.side, self.reference, self.dt, self.eps = side, reference, dt_s, eps
+        self.secondary, self.project = secondary, project
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.arm = ArmState(model, self.side)
+        if self.secondary is not None:
+            self.secondary.reset(self.arm, data)
+
+    def __call__(self, data: mujoco.MjData) -> Vec:
+        arm = self.arm
+        p_des, q_des, _ = self.reference.at(data.time + self.dt)
+        p, quat = arm.pose(data)
+        j = arm.hand_jacobian(data)
+        j_pinv = dpinv(j, self.eps)
+        qd = j_pinv @ twist(p, quat, p_des, q_des, self.dt)
+        q = data.qpos[arm.qadr]
+        if self.secondary is not None:
+            qd2 = self.secondary(arm, data, q)
+            # N q̇₂ = (I − J⁺ J) q̇₂ = q̇₂ − J⁺ (J q̇₂): the lab's projector (kinematics.twist.nullspace), applied
+            # as two matrix-vector products instead of forming the 7x7 matrix every tick
+            qd = qd + (qd2 - j_pinv @ (j @ qd2) if self.project else qd2)
+        return arm.limit(qd, q)
+
+
+class MinkVelocity:
+    """The same frame task solved by mink's differential IK each tick (a QP with the joint and speed limits as
+    constraints), this arm's joint velocities sent to the same servos. No other joint moves this hand, so the
+    damped QP leaves them at zero; they are not frozen with equality constraints, which with a joint resting
+    on its stop (a finger) make the problem degenerate and the solver fail."""
+
+    def __init__(self, side: str, reference: PoseTrajectory, dt_s: float, damping: float) -> None:
+        self.side, self.reference, self.dt, self.damping = side, reference, dt_s, damping
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.arm = ArmState(model, self.side)
+        self.cfg = mink.Configuration(model)
+        self.task = mink.FrameTask(f"{self.side}/tcp", "site", position_cost=1.0, orientation_cost=1.0)
+        speeds = {f"{self.side}/{j}": float(v) for j, v in zip(ARM_JOINTS, self.arm.speed)}
+        self.limits: list[mink.Limit] = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, speeds)]
+
+
+    def __call__(self, data: mujoco.MjData) -> Vec:
+        p_des, q_des, _ = self.reference.at(data.time + self.dt)
+        self.cfg.update(data.qpos.copy())
+        self.task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(q_des), p_des))
+        v = mink.solve_ik(self.cfg, [self.task], self.dt, "daqp", damping=self.damping, limits=self.limits)
+        return self.arm.limit(v[self.arm.dofs], data.qpos[self.arm.qadr])
+
+
+Decide = Callable[[mujoco.MjData], Vec | None]
+
+
+class StopAt:
+    """A controller whose command stream stops at ``stop_s`` (the lab's Ctrl-C): it returns None from then."""
+
+    def __init__(self, inner: TwistPinv | MinkVelocity, stop_s: float) -> None:
+        self.inner, self.stop_s = inner, stop_s
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.inner.reset(model, data)
+
+    def __call__(self, data: mujoco.MjData) -> Vec | None:
+        return None if data.time + 1e-9 >= self.stop_s else self.inner(data)
+
+
+class CommandStream:
+    """The arm's command interface: the last command stays while none comes (velocity mode keeps moving);
+    with ``watchdog_s`` set, a command older than that is replaced by zero velocity."""
+
+    def __init__(self, inner: StopAt | TwistPinv | MinkVelocity, watchdog_s: float | None) -> None:
+        self.inner, self.watchdog_s = inner, watchdog_s
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.inner.reset(model, data)
+        self._last = np.zeros(len(ARM_JOINTS))
+        self._last_t = data.time
+
+    def __call__(self, data: mujoco.MjData) -> Vec:
+        command = self.inner(data)
+        if command is not None:
+            self._last, self._last_t = np.asarray(command, dtype=float), data.time
+        elif self.watchdog_s is not None and data.time - self._last_t > self.watchdog_s - 1e-9:
+            self._last = np.zeros(len(ARM_JOINTS))
+        return self._last

@@ -1,0 +1,343 @@
+"""The interaction lab's velocity control (tasks C–G, ``task = "velocity"``): one arm through its joint
+velocity servos, the other holding.
+
+The hand follows a Cartesian reference (``dezniro.control.cartesian``): ``pick`` reaches the approach pose
+``approach_m`` above the target, descends slowly, closes the gripper, rises; ``circle`` moves to the circle
+and goes round it at constant orientation; ``hold`` keeps the hand where it starts, the arm starting in the
+IK solution of the pose (for the null-space tasks). The controller is the lab's twist + damped
+pseudoinverse (``pinv``, with a posture or elbow task in the null space) or mink's differential IK
+(``mink``). Every metric is measured from the logged state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dezniro import plots
+from dezniro.control.cartesian import PoseTrajectory
+from dezniro.control.groups import GroupedController
+from dezniro.control.sequence import FINGER_CLOSED_M, FINGER_OPEN_M, GripperSequence, Timeline
+from dezniro.control.velocity import CommandStream, ElbowAway, MinkVelocity, Posture, StopAt, TwistPinv
+from dezniro.errors import ScenarioError
+from dezniro.kinematics.euler import rotation_from_rpy
+from dezniro.kinematics.ik import ArmIk, UnreachablePose
+from dezniro.metrics import manipulation
+from dezniro.names import compile_spec, subtree_geoms
+from dezniro.robots.denir import ARMS, DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
+from dezniro.scenario import Scenario
+from dezniro.scenes import table
+from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, start_pose
+from dezniro.sim.episode import Episode
+from dezniro.sim.loop import Controller
+from dezniro.sim.observers import TrajectoryLogger
+from dezniro.tasks.base import (
+    Arrays,
+    Metrics,
+    RunContext,
+    Setup,
+    SimulationParams,
+    TaskResult,
+    compile_checked,
+    simulate,
+)
+
+Vec3 = tuple[float, float, float]
+REST_RAD_S = 0.01  # every joint slower than this: the arm is at rest
+POSTURE_OFFSET_RAD = (0.5, 0.0, -0.6, 0.0, 0.0, 0.0, 0.0)  # where IK starts looking for the other solution
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """The hand's reference. ``xyz_m`` is the grasp point (``pick``), the circle's centre (``circle``) or the
+    held pose (``hold``); ``rpy`` = (roll, pitch, yaw) [rad], the lab's order, R = Rz(yaw) Ry(pitch) Rx(roll)."""
+
+    kind: Literal["pick", "circle", "hold"]
+    xyz_m: Vec3 = field(metadata={"min": -2.0, "max": 3.0, "unit": "m"})
+    rpy: Vec3 = field(metadata={"min": -7.0, "max": 7.0, "unit": "rad"})
+    approach_m: float = field(default=0.18, metadata={"min": 0.0, "max": 0.5, "unit": "m"})
+    move_s: float = field(default=3.0, metadata={"gt": 0.0, "max": 60.0, "unit": "s"})
+    descend_s: float = field(default=3.0, metadata={"gt": 0.0, "max": 60.0, "unit": "s"})
+    grasp_s: float = field(default=1.0, metadata={"gt": 0.0, "max": 60.0, "unit": "s"})
+    rise_s: float = field(default=3.0, metadata={"gt": 0.0, "max": 60.0, "unit": "s"})
+    radius_m: float = field(default=0.05, metadata={"gt": 0.0, "max": 0.5, "unit": "m"})
+    turns: float = field(default=1.0, metadata={"gt": 0.0, "max": 20.0})
+    circle_s: float = field(default=8.0, metadata={"gt": 0.0, "max": 600.0, "unit": "s"})
+
+
+@dataclass(frozen=True)
+class VelocityControllerConfig:
+    """The controller. ``epsilon`` is the hand's damping (the lab: 1e-10), ``twist_dt_s`` the lab's Δt.
+    ``secondary``: ``posture`` (towards another IK solution of the held pose) or ``elbow`` (away from the
+    sphere ``obstacle``); ``project`` = false adds q̇₂ without the null-space projector. ``stop_commands_s``
+    > 0 stops the command stream then (the lab's Ctrl-C); ``watchdog`` then zeroes the velocities once a
+    command is ``watchdog_periods`` control periods late."""
+
+    kind: Literal["pinv", "mink"] = "pinv"
+    epsilon: float = field(default=1e-10, metadata={"gt": 0.0, "max": 1.0})
+    twist_dt_s: float = field(default=0.01, metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
+    secondary: Literal["none", "posture", "elbow"] = "none"
+    project: bool = True
+    posture_gain: float = field(default=0.01, metadata={"gt": 0.0, "max": 1.0})
+    obstacle: str = ""
+    elbow_epsilon: float = field(default=1e-6, metadata={"gt": 0.0, "max": 1.0})
+    elbow_speed_m_s: float = field(default=0.05, metadata={"gt": 0.0, "max": 1.0, "unit": "m/s"})
+    elbow_influence_m: float = field(default=0.3, metadata={"gt": 0.0, "max": 2.0, "unit": "m"})
+    mink_damping: float = field(default=1e-6, metadata={"min": 0.0, "max": 1.0})
+    stop_commands_s: float = field(default=0.0, metadata={"min": 0.0, "max": 3600.0, "unit": "s"})
+    watchdog: bool = True
+    watchdog_periods: int = field(default=2, metadata={"min": 1, "max": 1000})
+
+
+@dataclass(frozen=True, kw_only=True)
+class VelocityParams(SimulationParams):
+    """The velocity task's keys: which arm, its reference and controller, and the objects."""
+
+    arm: Literal["left", "right"] = "left"
+    reference: ReferenceConfig
+    controller: VelocityControllerConfig = VelocityControllerConfig()
+    bricks: tuple[BrickConfig, ...] = ()
+    spheres: tuple[SphereConfig, ...] = ()
+
+
+def quat_of(rpy: Sequence[float]) -> np.ndarray:
+    """(w, x, y, z) of the lab's rpy."""
+    return Rotation.from_matrix(rotation_from_rpy(*rpy)).as_quat(scalar_first=True)
+
+
+def reference_of(r: ReferenceConfig, p0: np.ndarray, q0: np.ndarray) -> tuple[PoseTrajectory, float | None]:
+    """The hand's trajectory from its start pose, and when the gripper closes (pick)."""
+    target, q = np.asarray(r.xyz_m, dtype=float), quat_of(r.rpy)
+    path = PoseTrajectory(p0, q0)
+    if r.kind == "pick":
+        above = target + np.array([0.0, 0.0, r.approach_m])
+        path.move(above, q, r.move_s).move(target, q, r.descend_s)
+        close_s = path.end_s
+        path.wait(r.grasp_s).move(above, q, r.rise_s)
+        return path, close_s
+    if r.kind == "circle":
+        path.move(target + np.array([r.radius_m, 0.0, 0.0]), q, r.move_s)
+        path.circle(target, r.radius_m, r.turns, r.circle_s)
+        return path, None
+    return path, None
+
+
+class VelocityTask:
+    """``task = "velocity"``."""
+
+    name: ClassVar[str] = "velocity"
+    Params: ClassVar[type] = VelocityParams
+
+    def validate(self, scenario: Scenario[VelocityParams]) -> None:
+        p = scenario.params
+        src = scenario.source
+        c = p.controller
+        if c.secondary == "elbow" and c.obstacle not in [s.name for s in p.spheres]:
+            raise ScenarioError(f"{src}: key 'controller.obstacle': expected the name of a [[spheres]] entry, "
+                                f"got {c.obstacle!r}; valid: {', '.join(s.name for s in p.spheres) or '(none)'}")
+        if c.secondary != "none" and c.kind == "mink":
+            raise ScenarioError(f"{src}: key 'controller.secondary': the null-space tasks are the pinv law's; "
+                                "mink solves the frame task alone")
+        if c.secondary == "posture" and p.reference.kind != "hold":
+            raise ScenarioError(f"{src}: key 'controller.secondary': the posture task moves the arm while the hand "
+                                "holds its pose: use reference.kind = 'hold'")
+        if p.reference.kind == "pick" and not p.bricks:
+            raise ScenarioError(f"{src}: key 'bricks': a pick needs a brick to pick")
+        world = table.build(DenirConfig(arms="velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+        compile_checked(world.spec, scenario, p.control_dt_s)
+
+    def metric_names(self, scenario: Scenario[VelocityParams]) -> set[str]:
+        p = scenario.params
+        names = {"position_error_rms_m", "position_error_max_m", "orientation_error_rms_deg",
+                 "orientation_error_max_deg", "tcp_speed_error_rms_m_s", "clamped_ticks", "limit_ticks",
+                 "other_arm_drift_m", "arm_arm_contacts", "arm_table_contacts", "duration_s", "unreachable"}
+        kind = p.reference.kind
+        if kind == "pick":
+            names |= {"lifts", "drops", "held_at_end", "brick_lift_m"}
+        if kind == "circle":
+            names |= {"radial_error_rms_m", "radial_error_max_m", "circle_orientation_error_max_deg"}
+        if kind == "hold":
+            names |= {"hand_moved_mm", "hand_turned_deg"}
+        if p.controller.secondary == "posture":
+            names |= {"posture_distance_start_rad", "posture_distance_end_rad", "posture_distance_reduction"}
+        if p.controller.secondary == "elbow" or p.spheres:
+            names |= {"elbow_clearance_start_m", "elbow_clearance_end_m", "elbow_clearance_gain_m", "sphere_contacts"}
+        if p.controller.stop_commands_s > 0:
+            names |= {"travel_after_stop_m", "rest_after_stop_s", "travel_until_rest_m"}
+        return names
+
+    def setup(self, scenario: Scenario[VelocityParams]) -> Setup:
+        """The world (velocity servos), the start configuration, the reference, the controllers.
+
+        Raises:
+            UnreachablePose: a pose of the reference is out of the arm's reach (nothing has moved).
+        """
+        p = scenario.params
+        c, r, side = p.controller, p.reference, p.arm
+        other = "right" if side == "left" else "left"
+        world = table.build(DenirConfig(arms="velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+        model = compile_spec(world.spec)
+        q_start = arm_qpos(model, model.qpos0)
+        ik = ArmIk(model)
+        idx = joint_qpos_indices(model, side)
+        above = (r.xyz_m[0], r.xyz_m[1], r.xyz_m[2] + r.approach_m)
+        goals = {"hold": [r.xyz_m], "circle": [r.xyz_m], "pick": [r.xyz_m, above]}
+        for xyz in goals[r.kind]:
+            solved = ik.solve(q_start, side, xyz, r.rpy)  # raises UnreachablePose with the residuals
+            if r.kind == "hold":
+                q_start = solved
+        q_des = None
+        if c.secondary == "posture":
+            seed = q_start.copy()
+            seed[idx] += np.asarray(POSTURE_OFFSET_RAD)
+            q_des = ik.solve(seed, side, r.xyz_m, r.rpy)[idx]
+        scratch = mujoco.MjData(model)
+        scratch.qpos[:] = q_start
+        mujoco.mj_kinematics(model, scratch)
+        p0 = scratch.site(f"{side}/tcp").xpos.copy()
+        quat0 = np.zeros(4)
+        mujoco.mju_mat2Quat(quat0, scratch.site(f"{side}/tcp").xmat)
+        path, close_s = reference_of(r, p0, quat0)
+        if c.kind == "mink":
+            inner: TwistPinv | MinkVelocity = MinkVelocity(side, path, c.twist_dt_s, c.mink_damping)
+        else:
+            secondary = (Posture(q_des, c.posture_gain, c.twist_dt_s) if q_des is not None else
+                         ElbowAway(c.obstacle, c.elbow_speed_m_s, c.elbow_influence_m, c.elbow_epsilon)
+                         if c.secondary == "elbow" else None)
+            inner = TwistPinv(side, path, c.twist_dt_s, c.epsilon, secondary, c.project)
+        stream = StopAt(inner, c.stop_commands_s) if c.stop_commands_s > 0 else inner
+        watchdog_s = c.watchdog_periods * p.control_dt_s if c.watchdog else None
+        gripper = Timeline(gripper=[(0.0, FINGER_OPEN_M)] + ([(close_s, FINGER_CLOSED_M)] if close_s else []))
+        controllers: dict[str, Controller] = {f"{side}_arm": CommandStream(stream, watchdog_s),
+                                              f"{side}_gripper": GripperSequence(gripper)}
+        arms = {s: subtree_geoms(model, f"{s}/s0") for s in ARMS}
+        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
+            "arm_arm": (arms["left"], arms["right"]),
+            "arm_table": (arms["left"] + arms["right"], [model.geom(table.SUPPORT_GEOM).id]),
+        }
+        for sphere in p.spheres:
+            watch["arm_sphere"] = (arms[side] + arms[other], [model.geom(sphere.name).id])
+        probes = None
+        if p.bricks:
+            probes = manipulation.Probes(object=p.bricks[0].name, support=table.SUPPORT_GEOM, floor=table.FLOOR_GEOM,
+                                         grippers={side: pad_geoms(side)})
+            for key, (a, b) in probes.watch().items():
+                watch[key] = ([model.geom(a).id], [model.geom(b).id])
+        bricks = {b.name: (b, int(model.jnt_qposadr[model.joint(b.name).id])) for b in p.bricks}
+
+        def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
+            data.qpos[:] = q_start
+            for b, a in bricks.values():
+                pos, quat = start_pose(b, seed)
+                data.qpos[a:a + 3], data.qpos[a + 3:a + 7] = pos, quat
+
+        sites = (f"{side}/tcp", f"{other}/tcp") + tuple(b.name for b in p.bricks)
+        logger = TrajectoryLogger(sites=sites, bodies=(f"{side}/e1",) + tuple(s.name for s in p.spheres) +
+                                  tuple(b.name for b in p.bricks), watch_contacts=watch)
+        episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
+                          changes=world.changes, groups=world.groups)
+        return Setup(world.spec, episode, GroupedController(world.groups, controllers), logger,
+                     extra={"path": path, "q_des": q_des, "probes": probes, "idx": idx})
+
+    def measure(self, scenario: Scenario[VelocityParams], setup: Setup, arrays: Arrays) -> Metrics:
+        """Tracking, limits, and the reference kind's own metrics, from the log."""
+        p = scenario.params
+        c, side = p.controller, p.arm
+        other = "right" if side == "left" else "left"
+        model = setup.episode.model
+        path: PoseTrajectory = setup.extra["path"]
+        t = arrays["time"]
+        pos, quat = arrays[f"pos/{side}/tcp"], arrays[f"quat/{side}/tcp"]
+        ref = [path.at(float(ti)) for ti in t]
+        p_ref = np.array([x[0] for x in ref])
+        q_ref = np.array([x[1] for x in ref])
+        v_ref = np.array([x[2] for x in ref])
+        err = np.linalg.norm(pos - p_ref, axis=1)
+        ang = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(quat * q_ref, axis=1)), 0.0, 1.0)))
+        speed = np.gradient(pos, t, axis=0)
+        acts = [model.actuator(a).id for a in setup.episode.groups[f"{side}_arm"]]
+        limits = np.abs(model.actuator_ctrlrange[acts]).min(axis=1)
+        ctrl = arrays["ctrl"][:, acts]
+        q = arrays["qpos"][:, setup.extra["idx"]]
+        joints = [model.joint(f"{side}/{j}").id for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+        lo, hi = model.jnt_range[joints].T
+        other_tcp = arrays[f"pos/{other}/tcp"]
+        m: Metrics = {
+            "position_error_rms_m": float(np.sqrt(np.mean(err**2))),
+            "position_error_max_m": float(err.max()),
+            "orientation_error_rms_deg": float(np.sqrt(np.mean(ang**2))),
+            "orientation_error_max_deg": float(ang.max()),
+            "tcp_speed_error_rms_m_s": float(np.sqrt(np.mean(np.sum((speed - v_ref) ** 2, axis=1)))),
+            "clamped_ticks": int(np.count_nonzero(np.any(np.abs(ctrl) >= limits - 1e-9, axis=1))),
+            "limit_ticks": int(np.count_nonzero(np.any((q >= hi - 0.01) | (q <= lo + 0.01), axis=1))),
+            "other_arm_drift_m": float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
+            "arm_arm_contacts": int(arrays["contacts/arm_arm"].max()),
+            "arm_table_contacts": int(arrays["contacts/arm_table"].max()),
+            "duration_s": round(float(t[-1]), 9),
+            "unreachable": False,
+        }
+        r = p.reference
+        if r.kind == "pick":
+            probes = setup.extra["probes"]
+            man = manipulation.measure(arrays, probes, pos[-1, :2].tolist(), p.control_dt_s)
+            held = manipulation.held(arrays, probes, side)
+            z = arrays[f"pos/{probes.object}"][:, 2]
+            m.update({"lifts": man["lifts"], "drops": man["drops"], "held_at_end": bool(held[-1]),
+                      "brick_lift_m": float(z[-1] - z[0])})
+        if r.kind == "circle":
+            k = path.pieces.index(path.pieces[-1])
+            on = np.array([path.phase(float(ti)) == k for ti in t])
+            radial = np.abs(np.linalg.norm(pos[on, :2] - np.asarray(r.xyz_m[:2]), axis=1) - r.radius_m)
+            m.update({"radial_error_rms_m": float(np.sqrt(np.mean(radial**2))),
+                      "radial_error_max_m": float(radial.max()),
+                      "circle_orientation_error_max_deg": float(ang[on].max())})
+        if r.kind == "hold":
+            m["hand_moved_mm"] = float(np.linalg.norm(pos - pos[0], axis=1).max() * 1e3)
+            turned = 2 * np.arccos(np.clip(np.abs(quat @ quat[0]), 0.0, 1.0))
+            m["hand_turned_deg"] = float(np.degrees(turned).max())
+        if c.secondary == "posture":
+            q_des = setup.extra["q_des"]
+            d0, d1 = float(np.linalg.norm(q[0] - q_des)), float(np.linalg.norm(q[-1] - q_des))
+            m.update({"posture_distance_start_rad": d0, "posture_distance_end_rad": d1,
+                      "posture_distance_reduction": 1.0 - d1 / d0})
+        if c.secondary == "elbow" or p.spheres:
+            sphere = p.spheres[0]
+            centre = arrays[f"pos/{sphere.name}"]
+            clearance = np.linalg.norm(arrays[f"pos/{side}/e1"] - centre, axis=1) - sphere.radius_m
+            present = np.abs(centre[:, 2] - sphere.pos_m[2]) < 1e-9
+            first = int(np.flatnonzero(present)[0]) if present.any() else len(t) - 1
+            m.update({"elbow_clearance_start_m": float(clearance[first]),
+                      "elbow_clearance_end_m": float(clearance[-1]),
+                      "elbow_clearance_gain_m": float(clearance[-1] - clearance[first]),
+                      "sphere_contacts": int(arrays["contacts/arm_sphere"].max())})
+        if c.stop_commands_s > 0:
+            k = int(np.searchsorted(t, c.stop_commands_s - 1e-9))
+            travel = np.linalg.norm(pos[k:] - pos[k], axis=1)
+            rest = np.flatnonzero(np.all(np.abs(arrays["qvel"][k:, [model.jnt_dofadr[j] for j in joints]]) < REST_RAD_S,
+                                         axis=1))
+            m["travel_after_stop_m"] = float(travel.max())
+            m["rest_after_stop_s"] = round(float(t[k + rest[0]] - t[k]), 9) if rest.size else None
+            m["travel_until_rest_m"] = float(travel[: rest[0] + 1].max()) if rest.size else None
+        arrays["target/tcp_pos"] = p_ref
+        arrays["target/tcp_quat"] = q_ref
+        return m
+
+    def run(self, scenario: Scenario[VelocityParams], ctx: RunContext) -> TaskResult:
+        p = scenario.params
+        try:
+            setup = self.setup(scenario)
+        except UnreachablePose as err:
+            return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
+        arrays = simulate(setup, scenario, ctx)
+        m = self.measure(scenario, setup, arrays)
+        files = plots.plot_tracking(arrays, p.arm, ctx.out_dir) if ctx.out_dir is not None else []
+        summary = (f"hand tracks the reference within {float(m['position_error_max_m']) * 1000:.1f} mm "  # type: ignore[arg-type]
+                   f"(RMS {float(m['position_error_rms_m']) * 1000:.2f} mm) and "  # type: ignore[arg-type]
+                   f"{float(m['orientation_error_max_deg']):.2f}°; {m['clamped_ticks']} clamped ticks")  # type: ignore[arg-type]
+        return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=summary,
+                          sim_time_s=p.duration_s)
