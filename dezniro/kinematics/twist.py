@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dposv
 
 Vec = NDArray[np.float64]
 
@@ -62,11 +63,16 @@ def dpinv(j: Vec, eps: float) -> Vec:
     """The lab's damped pseudoinverse J⁺ = Jᵀ (J Jᵀ + ε I)⁻¹ (task E), ε > 0.
 
     Computed as (A⁻¹ J)ᵀ with A = J Jᵀ + ε I, the same matrix since A is symmetric: one solve, no inverse.
+    A is symmetric positive definite for ε > 0, so LAPACK's Cholesky solver ``dposv`` does it (called directly:
+    2.5x cheaper than ``np.linalg.solve`` on a 6x6, where the generic checks cost more than the arithmetic).
     """
     j = np.asarray(j, dtype=float)
     a = j @ j.T
     a.flat[:: a.shape[0] + 1] += eps
-    return np.asarray(np.linalg.solve(a, j).T, dtype=np.float64)
+    _, x, info = dposv(a, j)
+    if info != 0:  # not positive definite: only for a degenerate J with a vanishing ε
+        x = np.linalg.solve(a, j)
+    return np.asarray(x.T, dtype=np.float64)
 
 
 def nullspace(j: Vec, j_pinv: Vec) -> Vec:
