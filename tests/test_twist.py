@@ -164,3 +164,19 @@ def test_padded_elbow_jacobian_equals_mujocos_over_the_arm(arm_world):
     full = arm_jacobian(model, data, body="left/e1")
     np.testing.assert_allclose(padded(full[:, :4], 7), full, atol=1e-15)
     assert np.abs(full[:, 4:]).max() == 0.0
+
+
+def test_slerp_matches_scipy():
+    from scipy.spatial.transform import Slerp
+
+    from dezniro.control.cartesian import slerp
+
+    qs = random_quats(40)
+    for q0, q1 in zip(qs[:20], qs[20:]):
+        ref = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q0, q1]), scalar_first=True))
+        for s in (0.0, 0.1, 0.5, 0.9, 1.0):
+            ours = Rotation.from_quat(slerp(q0, q1, s), scalar_first=True)
+            assert (ours.inv() * ref([s])[0]).magnitude() < 1e-9
+    q = qs[0]
+    np.testing.assert_allclose(slerp(q, q, 0.3), q, atol=1e-15)
+    np.testing.assert_allclose(slerp(q, -q, 0.7), q, atol=1e-12), "the same rotation: no turn"

@@ -9,9 +9,24 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation, Slerp
 
 Vec = NDArray[np.float64]
+
+
+def slerp(q0: Vec, q1: Vec, s: float) -> Vec:
+    """Spherical linear interpolation of unit quaternions (w, x, y, z), s in [0, 1], the short way round:
+    q(s) = [sin((1 − s) Ω) q0 + sin(s Ω) q1] / sin Ω with cos Ω = q0 · q1 (tested against scipy's Slerp;
+    written out because scipy's costs ~0.4 ms a call, and the controller asks every tick)."""
+    d = float(np.dot(q0, q1))
+    if d < 0.0:
+        q1, d = -q1, -d
+    if d > 1.0 - 1e-12:  # the same orientation: the straight blend is exact to rounding
+        out = q0 + (q1 - q0) * s
+    else:
+        omega = math.acos(d)
+        sin_omega = math.sin(omega)
+        out = (math.sin((1.0 - s) * omega) / sin_omega) * q0 + (math.sin(s * omega) / sin_omega) * q1
+    return out / math.sqrt(float(np.dot(out, out)))
 
 
 def min_jerk(tau: float) -> tuple[float, float]:
@@ -32,15 +47,10 @@ class Line:
     q0: Vec
     q1: Vec
 
-    def __post_init__(self) -> None:
-        rotations = Rotation.from_quat(np.stack([self.q0, self.q1]), scalar_first=True)
-        object.__setattr__(self, "_slerp", Slerp([0.0, 1.0], rotations))
-
     def at(self, t: float) -> tuple[Vec, Vec, Vec]:
         T = self.t1 - self.t0
         s, ds = min_jerk((t - self.t0) / T)
-        rot = self._slerp([s])  # type: ignore[attr-defined]
-        return self.p0 + (self.p1 - self.p0) * s, rot.as_quat(scalar_first=True)[0], (self.p1 - self.p0) * ds / T
+        return self.p0 + (self.p1 - self.p0) * s, slerp(self.q0, self.q1, s), (self.p1 - self.p0) * ds / T
 
 
 @dataclass(frozen=True)
