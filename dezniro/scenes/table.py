@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 
+from dezniro.names import subtree_geoms
 from dezniro.paths import ASSETS_DIR
 from dezniro.robots import denir
 from dezniro.scenes.objects import ObjectsConfig, add_objects
@@ -25,6 +26,13 @@ class World:
     spec: mujoco.MjSpec
     groups: dict[str, tuple[str, ...]]
     changes: list[WorldChange] = field(default_factory=list)
+
+
+def arm_contact_pairs(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[int]]]:
+    """The contacts every table task counts: ``arm_arm`` (the two arms' geoms) and ``arm_table``."""
+    arms = {side: subtree_geoms(model, f"{side}/s0") for side in denir.ARMS}
+    return {"arm_arm": (arms["left"], arms["right"]),
+            "arm_table": (arms["left"] + arms["right"], [model.geom(SUPPORT_GEOM).id])}
 
 
 def build(robot: denir.DenirConfig, objects: ObjectsConfig) -> World:

@@ -20,7 +20,7 @@ from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, p
 from dezniro.errors import ModelError, ScenarioError
 from dezniro.kinematics.ik import UnreachablePose
 from dezniro.metrics import manipulation
-from dezniro.names import compile_spec, names, resolve, subtree_geoms
+from dezniro.names import compile_spec, names, resolve
 from dezniro.robots.actuators import ArmActuation
 from dezniro.robots.denir import ARM_JOINTS, ARMS, DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
@@ -168,11 +168,9 @@ class ManipulateTask:
         probe = probes(p)
         geom = {name: [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, name)] for pair in probe.watch().values()
                 for name in pair}
-        arms = {side: subtree_geoms(model, f"{side}/s0") for side in ARMS}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
             key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
-        watch["arm_arm"] = (arms["left"], arms["right"])
-        watch["arm_table"] = (arms["left"] + arms["right"], geom[probe.support])
+        watch.update(table.arm_contact_pairs(model))
         free: dict[str, BrickConfig | SpongeConfig] = {o.name: o for o in p.bricks}
         free.update({o.name: o for o in p.sponges})
         free_qpos = {name: int(model.jnt_qposadr[model.joint(name).id]) for name in free}

@@ -28,8 +28,8 @@ from dezniro.errors import ScenarioError
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.kinematics.ik import ArmIk, UnreachablePose
 from dezniro.metrics import manipulation
-from dezniro.names import compile_spec, subtree_geoms
-from dezniro.robots.denir import ARMS, DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
+from dezniro.names import compile_spec
+from dezniro.robots.denir import DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
 from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, start_pose
@@ -215,13 +215,10 @@ class VelocityTask:
         gripper = Timeline(gripper=[(0.0, FINGER_OPEN_M)] + ([(close_s, FINGER_CLOSED_M)] if close_s else []))
         controllers: dict[str, Controller] = {f"{side}_arm": CommandStream(stream, watchdog_s),
                                               f"{side}_gripper": GripperSequence(gripper)}
-        arms = {s: subtree_geoms(model, f"{s}/s0") for s in ARMS}
-        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
-            "arm_arm": (arms["left"], arms["right"]),
-            "arm_table": (arms["left"] + arms["right"], [model.geom(table.SUPPORT_GEOM).id]),
-        }
+        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
+        both_arms = watch["arm_table"][0]
         for sphere in p.spheres:
-            watch["arm_sphere"] = (arms[side] + arms[other], [model.geom(sphere.name).id])
+            watch["arm_sphere"] = (both_arms, [model.geom(sphere.name).id])
         probes = None
         if p.bricks:
             probes = manipulation.Probes(object=p.bricks[0].name, support=table.SUPPORT_GEOM, floor=table.FLOOR_GEOM,
