@@ -2,7 +2,7 @@
 
 A robot's actuators come in named groups (``base``, ``left_arm``, ``right_arm``, ``left_gripper``,
 ``right_gripper``; the 3-link arm's ``arm``). A scenario names the controller of each group; a group without
-one holds where it started (``Hold``). ``grouped`` routes every group's command into ``ctrl``.
+one holds where it started (``Hold``). ``GroupedController`` routes every group's command into ``ctrl``.
 """
 
 from __future__ import annotations
@@ -67,20 +67,21 @@ class Hold:
         inertia = np.array([full[d, d] for d in self._dadr])
         self._kd = 2.0 * np.sqrt(self._kp * inertia)
         self._data_qpos, self._data_qvel, self._bias = data.qpos, data.qvel, data.qfrc_bias
+        kinds = np.array(self._kinds)
+        self._pos, self._vel, self._mot = (kinds == "position"), (kinds == "velocity"), (kinds == "motor")
         self._out = np.zeros(len(ids))
+        self._out[self._pos] = self._hold[self._pos]  # a position servo's target never changes
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
-        q = self._data_qpos[self._qadr]
+        # Element by element the same arithmetic as per joint, as whole-vector operations (the hot path).
         out = self._out
-        for i, kind in enumerate(self._kinds):
-            if kind == "position":
-                out[i] = self._hold[i]
-            elif kind == "velocity":
-                out[i] = (self._hold[i] - q[i]) / HOLD_VELOCITY_TIME_S
-            else:
-                dof = self._dadr[i]
-                tau = self._bias[dof] + self._kp[i] * (self._hold[i] - q[i]) - self._kd[i] * self._data_qvel[dof]
-                out[i] = tau / self._gear[i]
+        if self._vel.any():
+            err = self._hold - self._data_qpos[self._qadr]
+            out[self._vel] = err[self._vel] / HOLD_VELOCITY_TIME_S
+        if self._mot.any():
+            err = self._hold - self._data_qpos[self._qadr]
+            tau = self._bias[self._dadr] + self._kp * err - self._kd * self._data_qvel[self._dadr]
+            out[self._mot] = (tau / self._gear)[self._mot]
         return out
 
 
@@ -108,14 +109,3 @@ class GroupedController:
         for ids, controller in self._routes:
             out[ids] = controller(data)
         return out
-
-
-def grouped(groups: Groups, controllers: Mapping[str, Controller], model: mujoco.MjModel) -> Controller:
-    """One controller for the whole model. When a single group covers every actuator in id order, its
-    controller is returned as it is (no routing on the hot path); otherwise a GroupedController."""
-    if len(groups) == 1 and set(controllers) == set(groups):
-        (only,) = groups.values()
-        ids = [resolve(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in only]
-        if ids == list(range(model.nu)):
-            return next(iter(controllers.values()))
-    return GroupedController(groups, controllers)

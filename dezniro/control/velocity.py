@@ -15,7 +15,6 @@ Ctrl-C), the velocity servos keep the last command, as the lab saw; with a watch
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Protocol
 
 import mink
@@ -178,9 +177,6 @@ class MinkVelocity:
         self.task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(q_des), p_des))
         v = mink.solve_ik(self.cfg, [self.task], self.dt, "daqp", damping=self.damping, limits=self.limits)
         return self.arm.limit(v[self.arm.dofs], data.qpos[self.arm.qadr])
-
-
-Decide = Callable[[mujoco.MjData], Vec | None]
 
 
 class StopAt:

@@ -78,11 +78,6 @@ def groups(config: DenirConfig) -> dict[str, tuple[str, ...]]:
     return out
 
 
-def arm_groups() -> dict[str, tuple[str, ...]]:
-    """The arms' and grippers' groups (those of a fixed DE NIRO)."""
-    return groups(DenirConfig())
-
-
 def pad_geoms(side: str) -> tuple[str, ...]:
     """The geoms of one gripper's two finger pads: a hold is both touching the object."""
     return tuple(f"{side}/{p}" for p in PADS)

@@ -95,10 +95,6 @@ class Scenario(Generic[P]):
         """A copy with other task parameters (e.g. one row of a sweep)."""
         return dataclasses.replace(self, params=params)  # type: ignore[return-value]
 
-    def with_seed(self, seed: int) -> Scenario[P]:
-        """A copy with another seed."""
-        return dataclasses.replace(self, common=dataclasses.replace(self.common, seed=seed))
-
 
 def with_duration(scenario: Scenario[P], duration_s: float) -> Scenario[P]:
     """A copy with another ``duration_s`` (for a task whose parameters have one)."""

@@ -25,6 +25,7 @@ RGBA = tuple[float, float, float, float]
 BRICK_RGBA: RGBA = (0.85, 0.55, 0.2, 1.0)
 SPONGE_RGBA: RGBA = (0.95, 0.85, 0.1, 1.0)
 SPHERE_RGBA: RGBA = (0.9, 0.1, 0.1, 0.8)
+TABLE_TOP_Z_M = 0.775  # from the lab sheet: where objects stand unless the file says otherwise
 PARKED_Z_M = 50.0  # a sphere waits this far above its place until it appears (out of reach and of view)
 
 
@@ -35,7 +36,7 @@ class BrickConfig:
 
     name: str
     xy_m: Vec2 = field(metadata={"min": -5.0, "max": 5.0, "unit": "m"})
-    z_m: float = field(default=0.775, metadata={"min": 0.0, "max": 3.0, "unit": "m"})  # the surface it stands on
+    z_m: float = field(default=TABLE_TOP_Z_M, metadata={"min": 0.0, "max": 3.0, "unit": "m"})  # the surface it stands on
     yaw_deg: float = field(default=0.0, metadata={"min": -180.0, "max": 180.0, "unit": "deg"})
     size_m: Vec3 = field(default=(0.09, 0.06, 0.25), metadata={"min": 0.01, "max": 1.0, "unit": "m"})
     mass_kg: float = field(default=0.5, metadata={"gt": 0.0, "max": 50.0, "unit": "kg"})
@@ -76,7 +77,7 @@ class SpongeConfig:
 
     name: str
     xy_m: Vec2 = field(metadata={"min": -5.0, "max": 5.0, "unit": "m"})
-    z_m: float = field(default=0.775, metadata={"min": 0.0, "max": 3.0, "unit": "m"})
+    z_m: float = field(default=TABLE_TOP_Z_M, metadata={"min": 0.0, "max": 3.0, "unit": "m"})
     size_m: Vec3 = field(default=(0.10, 0.07, 0.04), metadata={"min": 0.01, "max": 0.5, "unit": "m"})
     mass_kg: float = field(default=0.05, metadata={"gt": 0.0, "max": 2.0, "unit": "kg"})
     friction: float = field(default=1.0, metadata={"min": 0.0, "max": 5.0})

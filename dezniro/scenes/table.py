@@ -13,7 +13,6 @@ from dezniro.robots import denir
 from dezniro.scenes.objects import ObjectsConfig, add_objects
 from dezniro.sim.episode import WorldChange
 
-TABLE_TOP_Z_M = 0.775  # from the lab sheet
 TABLE_FILE = ASSETS_DIR / "scenes" / "table.xml"
 SUPPORT_GEOM = "table_top"
 FLOOR_GEOM = "floor"

@@ -106,7 +106,6 @@ class Episode:
         self.model = model
         self.data = data
         self.control_dt_s = control_dt_s
-        self.duration_s = duration_s
         self.substeps = substeps(model, control_dt_s)
         self.n_ticks = round(duration_s / control_dt_s)
         self.observers = list(observers)

@@ -46,11 +46,6 @@ class RunContext:
     progress: Callable[[float], None] | None = None
     jobs: int = 1
 
-    @property
-    def writes(self) -> bool:
-        """Whether files (plots, tables, video) are written."""
-        return self.out_dir is not None
-
 
 HEADLESS = RunContext(out_dir=None, video=False)
 
@@ -109,6 +104,12 @@ class SimulatedTask(Task[P], Protocol):
     def measure(self, scenario: Scenario[P], setup: Setup, arrays: Arrays) -> Metrics:
         """The task's metrics from the logged arrays."""
         ...
+
+
+def unreachable(err: Exception) -> TaskResult:
+    """The result of a run stopped before anything moved: a pose the arm cannot take is reported with its
+    residuals, never driven towards."""
+    return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
 
 
 def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: float) -> mujoco.MjModel:

@@ -38,6 +38,7 @@ from dezniro.tasks.base import (
     TaskResult,
     compile_checked,
     simulate,
+    unreachable,
 )
 
 ArmController = Literal["sequence", "hold"]
@@ -213,9 +214,7 @@ class ManipulateTask:
         try:
             setup = self.setup(scenario)
         except UnreachablePose as err:
-            # The scenario fails before anything moves: reporting a pose the arm cannot take, rather than
-            # driving it somewhere else.
-            return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
+            return unreachable(err)
         arrays = simulate(setup, scenario, ctx)
         metrics = self.measure(scenario, setup, arrays)
         summary = (f"{p.goal.object} ends {float(metrics['brick_target_error_m']) * 100:.1f} cm from {p.goal.target}, "  # type: ignore[arg-type]

@@ -45,6 +45,7 @@ from dezniro.tasks.base import (
     TaskResult,
     compile_checked,
     simulate,
+    unreachable,
 )
 
 Vec3 = tuple[float, float, float]
@@ -329,7 +330,7 @@ class VelocityTask:
         try:
             setup = self.setup(scenario)
         except UnreachablePose as err:
-            return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
+            return unreachable(err)
         arrays = simulate(setup, scenario, ctx)
         m = self.measure(scenario, setup, arrays)
         files = plots.plot_tracking(arrays, p.arm, ctx.out_dir) if ctx.out_dir is not None else []
