@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dezniro.kinematics.twist import axis_angle, dpinv, nullspace, padded, quat_conj, quat_mul, twist
+from dezniro.kinematics.twist import axis_angle, dpinv, dpinv_apply, nullspace, padded, quat_conj, quat_mul, twist
 from dezniro.robots import denir
 from dezniro.scenes import table
 from dezniro.scenes.objects import ObjectsConfig
@@ -62,6 +62,11 @@ def test_twist_against_mju_subquat():
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, qb)
         np.testing.assert_allclose(t[3:] * dt, rot.reshape(3, 3) @ sub, atol=1e-9)
+        r, theta = axis_angle(quat_mul(qa, quat_conj(qb)))  # the lab's steps one by one
+        np.testing.assert_allclose(t[3:] * dt, r * theta, atol=1e-12)
+    q = random_quats(1)[0]
+    assert not twist(p, q, p, q, dt).any(), "no error, no twist"
+    np.testing.assert_allclose(twist(p, q, p, -q, dt), 0.0, atol=1e-6)  # −q is the same orientation
 
 
 def test_damped_pseudoinverse_tends_to_numpy_pinv():
@@ -71,12 +76,18 @@ def test_damped_pseudoinverse_tends_to_numpy_pinv():
         assert np.abs(dpinv(j, 1e-2) - np.linalg.pinv(j)).max() > 1e-6, "the damping must act"
 
 
-def test_projector_equals_its_product_form():
-    """The controller applies N q̇₂ as q̇₂ − J⁺ (J q̇₂): the same vector."""
+def test_projector_equals_its_one_solve_form():
+    """The controller computes q̇₁ + N q̇₂ as q̇₂ + J⁺ (T − J q̇₂) with one solve (``dpinv_apply``): the same
+    vector as the lab's J⁺ T + (I − J⁺ J) q̇₂ with the matrices formed, and J⁺ v itself as ``dpinv(j) @ v``."""
     for _ in range(20):
-        j, qd2 = RNG.normal(size=(6, 7)), RNG.normal(size=7)
-        jp = dpinv(j, 1e-10)
-        np.testing.assert_allclose(nullspace(j, jp) @ qd2, qd2 - jp @ (j @ qd2), atol=1e-12)
+        j, qd2, t = RNG.normal(size=(6, 7)), RNG.normal(size=7), RNG.normal(size=6)
+        for eps in (1e-10, 1e-6, 1e-2):
+            jp = dpinv(j, eps)
+            np.testing.assert_allclose(dpinv_apply(j, eps, t), jp @ t, rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(qd2 + dpinv_apply(j, eps, t - j @ qd2), jp @ t + nullspace(j, jp) @ qd2,
+                                       rtol=1e-9, atol=1e-10)
+        je = RNG.normal(size=(3, 7))  # the elbow's linear rows
+        np.testing.assert_allclose(dpinv_apply(je, 1e-6, t[:3]), dpinv(je, 1e-6) @ t[:3], rtol=1e-10, atol=1e-12)
 
 
 def test_nullspace_residual_is_the_damping_alone():

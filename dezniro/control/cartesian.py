@@ -17,16 +17,19 @@ def slerp(q0: Vec, q1: Vec, s: float) -> Vec:
     """Spherical linear interpolation of unit quaternions (w, x, y, z), s in [0, 1], the short way round:
     q(s) = [sin((1 − s) Ω) q0 + sin(s Ω) q1] / sin Ω with cos Ω = q0 · q1 (tested against scipy's Slerp;
     written out because scipy's costs ~0.4 ms a call, and the controller asks every tick)."""
-    d = float(np.dot(q0, q1))
+    a, b = q0.tolist(), q1.tolist()  # four floats: plain arithmetic costs a third of numpy's per-call overhead
+    d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
     if d < 0.0:
-        q1, d = -q1, -d
+        b, d = [-c for c in b], -d
     if d > 1.0 - 1e-12:  # the same orientation: the straight blend is exact to rounding
-        out = q0 + (q1 - q0) * s
+        w0, w1 = 1.0 - s, s
     else:
         omega = math.acos(d)
         sin_omega = math.sin(omega)
-        out = (math.sin((1.0 - s) * omega) / sin_omega) * q0 + (math.sin(s * omega) / sin_omega) * q1
-    return out / math.sqrt(float(np.dot(out, out)))
+        w0, w1 = math.sin((1.0 - s) * omega) / sin_omega, math.sin(s * omega) / sin_omega
+    out = [w0 * x + w1 * y for x, y in zip(a, b)]
+    norm = math.sqrt(sum(c * c for c in out))
+    return np.array([c / norm for c in out])
 
 
 def min_jerk(tau: float) -> tuple[float, float]:

@@ -69,16 +69,17 @@ class Hold:
         self._data_qpos, self._data_qvel, self._bias = data.qpos, data.qvel, data.qfrc_bias
         kinds = np.array(self._kinds)
         self._pos, self._vel, self._mot = (kinds == "position"), (kinds == "velocity"), (kinds == "motor")
+        self._any_vel, self._any_mot = bool(self._vel.any()), bool(self._mot.any())
         self._out = np.zeros(len(ids))
         self._out[self._pos] = self._hold[self._pos]  # a position servo's target never changes
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
         # Element by element the same arithmetic as per joint, as whole-vector operations (the hot path).
         out = self._out
-        if self._vel.any():
+        if self._any_vel:
             err = self._hold - self._data_qpos[self._qadr]
             out[self._vel] = err[self._vel] / HOLD_VELOCITY_TIME_S
-        if self._mot.any():
+        if self._any_mot:
             err = self._hold - self._data_qpos[self._qadr]
             tau = self._bias[self._dadr] + self._kp * err - self._kd * self._data_qvel[self._dadr]
             out[self._mot] = (tau / self._gear)[self._mot]

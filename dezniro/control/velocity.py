@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.control.cartesian import PoseTrajectory, min_jerk
-from dezniro.kinematics.twist import dpinv, padded, twist
+from dezniro.kinematics.twist import dpinv_apply, padded, twist
 from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
 
 Vec = NDArray[np.float64]
@@ -122,7 +122,7 @@ class ElbowAway:
             self._seen_s = data.time
         ramp, _ = min_jerk((data.time - self._seen_s) / self.ramp_s)
         j = arm.elbow_jacobian(data)[:3]
-        return dpinv(j, self.eps) @ (ramp * self.speed * away / dist)
+        return dpinv_apply(j, self.eps, (ramp * self.speed / dist) * away)
 
 
 class TwistPinv:
@@ -143,14 +143,17 @@ class TwistPinv:
         p_des, q_des, _ = self.reference.at(data.time + self.dt)
         p, quat = arm.pose(data)
         j = arm.hand_jacobian(data)
-        j_pinv = dpinv(j, self.eps)
-        qd = j_pinv @ twist(p, quat, p_des, q_des, self.dt)
+        t = twist(p, quat, p_des, q_des, self.dt)
         q = data.qpos[arm.qadr]
-        if self.secondary is not None:
+        if self.secondary is None:
+            qd = dpinv_apply(j, self.eps, t)  # q̇₁ = J⁺ T
+        elif self.project:
+            # q̇₁ + N q̇₂ = J⁺ T + (I − J⁺ J) q̇₂ = q̇₂ + J⁺ (T − J q̇₂): the lab's projector
+            # (kinematics.twist.nullspace) applied in one solve, without forming J⁺ or N every tick
             qd2 = self.secondary(arm, data, q)
-            # N q̇₂ = (I − J⁺ J) q̇₂ = q̇₂ − J⁺ (J q̇₂): the lab's projector (kinematics.twist.nullspace), applied
-            # as two matrix-vector products instead of forming the 7x7 matrix every tick
-            qd = qd + (qd2 - j_pinv @ (j @ qd2) if self.project else qd2)
+            qd = qd2 + dpinv_apply(j, self.eps, t - j @ qd2)
+        else:
+            qd = dpinv_apply(j, self.eps, t) + self.secondary(arm, data, q)
         return arm.limit(qd, q)
 
 

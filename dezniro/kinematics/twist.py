@@ -51,12 +51,25 @@ def axis_angle(q: Vec) -> tuple[Vec, float]:
 def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
     """The lab's task D: the twist [dP, ω] [m/s, rad/s] that reaches (p_des, q_des) from (p, q) in dt_s.
 
-    dP = (P_des − P)/Δt; Δq = q_des ⊗ q⁻¹ as axis r and angle θ; ω = r θ / Δt.
+    dP = (P_des − P)/Δt; Δq = q_des ⊗ q⁻¹ as axis r and angle θ; ω = r θ / Δt. ``quat_mul``, ``quat_conj``
+    and ``axis_angle`` are the same steps one by one; here they are written out on floats, since this runs
+    every control tick and numpy's cost is per call, not per number (15 µs against 4).
     """
-    r, theta = axis_angle(quat_mul(q_des, quat_conj(q)))
-    k = theta / dt_s
-    return np.array([(p_des[0] - p[0]) / dt_s, (p_des[1] - p[1]) / dt_s, (p_des[2] - p[2]) / dt_s,
-                     r[0] * k, r[1] * k, r[2] * k])
+    aw, ax, ay, az = q_des.tolist()
+    bw, bx, by, bz = q.tolist()  # q⁻¹ = (bw, −bx, −by, −bz)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = -aw * bx + ax * bw - ay * bz + az * by
+    y = -aw * by + ax * bz + ay * bw - az * bx
+    z = -aw * bz - ax * by + ay * bx + az * bw
+    s = math.sqrt(x * x + y * y + z * z)
+    k = 0.0
+    if s >= 1e-15:
+        theta = 2.0 * math.atan2(s, w)
+        if theta > math.pi:
+            theta -= 2.0 * math.pi
+        k = theta / (s * dt_s)
+    (px, py, pz), (dx, dy, dz) = p.tolist(), p_des.tolist()
+    return np.array([(dx - px) / dt_s, (dy - py) / dt_s, (dz - pz) / dt_s, x * k, y * k, z * k])
 
 
 def dpinv(j: Vec, eps: float) -> Vec:
@@ -73,6 +86,19 @@ def dpinv(j: Vec, eps: float) -> Vec:
     if info != 0:  # not positive definite: only for a degenerate J with a vanishing ε
         x = np.linalg.solve(a, j)
     return np.asarray(x.T, dtype=np.float64)
+
+
+def dpinv_apply(j: Vec, eps: float, v: Vec) -> Vec:
+    """J⁺ v with the lab's damped pseudoinverse, without forming J⁺: Jᵀ x with (J Jᵀ + ε I) x = v, one
+    Cholesky solve of one vector. The controller uses it for q̇₁ + N q̇₂ = q̇₂ + J⁺ (T − J q̇₂), the same vector
+    as J⁺ T + (I − J⁺ J) q̇₂ (``dpinv`` and ``nullspace``) in one solve instead of a matrix and two products.
+    """
+    a = j @ j.T
+    a.flat[:: a.shape[0] + 1] += eps
+    _, x, info = dposv(a, v)
+    if info != 0:
+        x = np.linalg.solve(a, v)
+    return np.asarray(j.T @ x, dtype=np.float64)
 
 
 def nullspace(j: Vec, j_pinv: Vec) -> Vec:

@@ -115,6 +115,11 @@ class TrajectoryLogger:
         set_state, states = mujoco.mj_setState, self._rows
         kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
         forward, fwd_position = self.contact_forces, self.actuator_forces
+        watch = bool(watched)
+        touching: list[int] = []  # ticks with contacts, and their contacts' geoms and normal forces
+        geom1: list[NDArray[np.int32]] = []
+        geom2: list[NDArray[np.int32]] = []
+        forces: list[NDArray[np.float64]] = []
         for i in range(n):
             set_state(model, scratch, states[i], STATE_SPEC)
             if forward:
@@ -134,18 +139,27 @@ class TrajectoryLogger:
             if want_bodies:
                 body_pos[i] = bx  # type: ignore[index]
                 body_quat[i] = bq  # type: ignore[index]
-            ncon[i] = scratch.ncon
-            if watched and scratch.ncon:
-                g1, g2 = scratch.contact.geom1, scratch.contact.geom2
-                for name, (in_a, in_b) in member.items():
-                    hits = (in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])
-                    watched[name][i] = int(np.count_nonzero(hits))
-                    if normal:
-                        total = 0.0
-                        for c in np.flatnonzero(hits):
-                            mujoco.mj_contactForce(model, scratch, int(c), force6)
-                            total += force6[0]  # the normal component, in the contact frame [N]
-                        normal[name][i] = total
+            nc = scratch.ncon
+            ncon[i] = nc
+            if watch and nc:  # the contacts' geoms, classified into the watched pairs after the loop, at once
+                touching.append(i)
+                geom1.append(scratch.contact.geom1.copy())
+                geom2.append(scratch.contact.geom2.copy())
+                if normal:
+                    f = np.empty(nc)
+                    for c in range(nc):
+                        mujoco.mj_contactForce(model, scratch, c, force6)
+                        f[c] = force6[0]  # the normal component, in the contact frame [N]
+                    forces.append(f)
+        if touching:
+            tick = np.repeat(np.array(touching), [len(g) for g in geom1])
+            g1, g2 = np.concatenate(geom1), np.concatenate(geom2)
+            f_all = np.concatenate(forces) if normal else None
+            for name, (in_a, in_b) in member.items():
+                hits = (in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])
+                watched[name] = np.bincount(tick[hits], minlength=n).astype(np.int32)
+                if f_all is not None:
+                    normal[name] = np.bincount(tick[hits], weights=f_all[hits], minlength=n)
         empty3, empty4, empty9 = np.zeros((n, 0, 3)), np.zeros((n, 0, 4)), np.zeros((n, 0, 9))
         site_pos = site_pos[:, self._site_ids] if site_pos is not None else empty3
         site_mat = site_mat[:, self._site_ids] if site_mat is not None else empty9
