@@ -201,3 +201,20 @@ def plot_drive(original: Any, path: NDArray[np.float64], driven: NDArray[np.floa
     ax.set_title("drive: planned path and driven track")
     fig.tight_layout()
     return [save(fig, out_dir / "drive.png")]
+
+
+def plot_coverage(seconds: NDArray[np.float64], region_m: Sequence[float], cell_m: float, out_dir: Path) -> str:
+    """``coverage.png``: the region's cells, shaded by how long the sponge's contact patch covered each during
+    the strokes; grey cells were never wiped."""
+    x0, x1, y0, y1 = region_m
+    fig, ax = plt.subplots(figsize=(5, 7))
+    shown = np.ma.masked_equal(seconds, 0.0)
+    img = ax.imshow(shown.T, origin="lower", extent=(x0, x1, y0, y1), cmap="viridis", aspect="equal")
+    ax.set_facecolor("#d0d0d0")
+    fig.colorbar(img, ax=ax, label="time under the sponge [s]")
+    covered = float(np.mean(seconds > 0))
+    ax.set_title(f"wiped {covered * 100:.1f} % of the region\n({cell_m * 100:g} cm cells; grey: never)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    fig.tight_layout()
+    return save(fig, out_dir / "coverage.png")

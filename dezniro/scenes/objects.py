@@ -175,7 +175,8 @@ def add_objects(spec: mujoco.MjSpec, objects: ObjectsConfig) -> list[WorldChange
         geom = body.geoms[0]
         geom.solref = [s.softness_s, 1.0]
         geom.solimp = [0.5, 0.95, 0.01, 0.5, 2.0]
-        geom.priority = 2  # its contact parameters win over the table's and the pads'
+        geom.priority = 1  # its softness and friction win over the table's; against the pads (also 1) they mix:
+        geom.solmix = 0.001  # friction the larger (the pads' rubber), stiffness nearly all the pads' (no creep)
     changes = []
     for sp in objects.spheres:
         parked = sp.appear_s > 0

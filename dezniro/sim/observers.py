@@ -7,6 +7,7 @@ logged state on a scratch ``MjData`` and calling ``mj_kinematics`` and ``mj_coll
 the loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the loop. Asked for actuator
 forces it also runs ``mj_fwdVelocity`` and ``mj_fwdActuation``; asked for contact forces, the whole
 ``mj_forward`` (the logged warm start makes the solver give the step's own forces) and ``mj_contactForce``.
+Asked for the contact positions of a watched pair, it keeps each of its contacts' tick and world position.
 """
 
 from __future__ import annotations
@@ -46,12 +47,17 @@ class TrajectoryLogger:
         watch_contacts: dict[str, tuple[Sequence[int], Sequence[int]]] | None = None,
         actuator_forces: bool = False,
         contact_forces: bool = False,
+        contact_positions: Sequence[str] = (),
     ) -> None:
         self.site_names = tuple(sites)
         self.body_names = tuple(bodies)
         self.watch_contacts = dict(watch_contacts or {})
         self.actuator_forces = actuator_forces
         self.contact_forces = contact_forces
+        self.contact_positions = tuple(contact_positions)  # watched pairs whose every contact point is kept
+        unknown = sorted(set(self.contact_positions) - set(self.watch_contacts))
+        if unknown:
+            raise ValueError(f"contact_positions: '{unknown[0]}' is not a watched contact pair")
         self.n = 0
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
@@ -100,8 +106,8 @@ class TrajectoryLogger:
         body_pos = np.zeros((n, model.nbody, 3)) if want_bodies else None
         body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
         ncon = np.zeros(n, dtype=np.int32)
-        watched = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
-        normal = {name: np.zeros(n) for name in self.watch_contacts} if self.contact_forces else {}
+        watched: dict[str, NDArray[Any]] = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
+        normal: dict[str, NDArray[Any]] = {name: np.zeros(n) for name in self.watch_contacts} if self.contact_forces else {}
         qfrc_actuator = np.zeros((n, model.nv)) if self.actuator_forces else None
         force6 = np.zeros(6)
         member = {}
@@ -120,6 +126,11 @@ class TrajectoryLogger:
         geom1: list[NDArray[np.int32]] = []
         geom2: list[NDArray[np.int32]] = []
         forces: list[NDArray[np.float64]] = []
+        points: list[NDArray[np.float64]] = []
+        located: dict[str, NDArray[Any]] = {}
+        for name in self.contact_positions:
+            located[f"contact_tick/{name}"] = np.zeros(0, dtype=np.int64)
+            located[f"contact_pos/{name}"] = np.zeros((0, 3))
         for i in range(n):
             set_state(model, scratch, states[i], STATE_SPEC)
             if forward:
@@ -145,6 +156,8 @@ class TrajectoryLogger:
                 touching.append(i)
                 geom1.append(scratch.contact.geom1.copy())
                 geom2.append(scratch.contact.geom2.copy())
+                if self.contact_positions:
+                    points.append(scratch.contact.pos.copy())
                 if normal:
                     f = np.empty(nc)
                     for c in range(nc):
@@ -155,11 +168,15 @@ class TrajectoryLogger:
             tick = np.repeat(np.array(touching), [len(g) for g in geom1])
             g1, g2 = np.concatenate(geom1), np.concatenate(geom2)
             f_all = np.concatenate(forces) if normal else None
+            p_all = np.concatenate(points) if points else np.zeros((0, 3))
             for name, (in_a, in_b) in member.items():
                 hits = (in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])
                 watched[name] = np.bincount(tick[hits], minlength=n).astype(np.int32)
                 if f_all is not None:
                     normal[name] = np.bincount(tick[hits], weights=f_all[hits], minlength=n)
+                if name in self.contact_positions:
+                    located[f"contact_tick/{name}"] = tick[hits]
+                    located[f"contact_pos/{name}"] = p_all[hits]
         empty3, empty4, empty9 = np.zeros((n, 0, 3)), np.zeros((n, 0, 4)), np.zeros((n, 0, 9))
         site_pos = site_pos[:, self._site_ids] if site_pos is not None else empty3
         site_mat = site_mat[:, self._site_ids] if site_mat is not None else empty9
@@ -167,7 +184,7 @@ class TrajectoryLogger:
         body_quat = body_quat[:, self._body_ids] if body_quat is not None else empty4
         self._derived = {"site_pos": site_pos, "site_mat": site_mat, "body_pos": body_pos,
                          "body_quat": body_quat, "ncon": ncon, **{f"contacts/{k}": v for k, v in watched.items()},
-                         **{f"contact_force/{k}": v for k, v in normal.items()}}
+                         **{f"contact_force/{k}": v for k, v in normal.items()}, **located}
         if qfrc_actuator is not None:
             self._derived["qfrc_actuator"] = qfrc_actuator
         return self._derived
@@ -191,6 +208,9 @@ class TrajectoryLogger:
             out[f"contacts/{name}"] = derived[f"contacts/{name}"]
             if self.contact_forces:
                 out[f"contact_force/{name}"] = derived[f"contact_force/{name}"]
+        for name in self.contact_positions:  # every contact of the pair: its tick and world position [m]
+            out[f"contact_tick/{name}"] = derived[f"contact_tick/{name}"]
+            out[f"contact_pos/{name}"] = derived[f"contact_pos/{name}"]
         if self.actuator_forces:
             out["qfrc_actuator"] = derived["qfrc_actuator"]
         for k, name in enumerate(self.site_names):

@@ -13,11 +13,13 @@ from dezniro.tasks.drive import DriveTask
 from dezniro.tasks.gain_sweep import GainSweepTask
 from dezniro.tasks.manipulate import ManipulateTask
 from dezniro.tasks.plan import PlanTask
+from dezniro.tasks.torque import TorqueTask
+from dezniro.tasks.torque_sweep import TorqueSweepTask
 from dezniro.tasks.velocity import VelocityTask
 
 TASKS: dict[str, Task[Any]] = {
     task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), ManipulateTask(),
-                                 VelocityTask())
+                                 VelocityTask(), TorqueTask(), TorqueSweepTask())
 }
 
 

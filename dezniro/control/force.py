@@ -1,0 +1,195 @@
+"""Torque control of one arm (the lab's tasks H–I) through its torque motors.
+
+``TorqueArm`` plays three stages in time:
+
+1. **Servo**: the arm follows its step timeline (``control.sequence``: the pick, the pull-back) as position
+   control built on the motors: τ = b(q, q̇) + M(q) q̈_ref + Kp (q_ref − q) + Kd (q̇_ref − q̇), with the
+   position servos' gains; b is MuJoCo's bias force (gravity, Coriolis) when ``compensate`` is on.
+2. **Force**: the lab's Cartesian law, τ = Jᵀ [F; M] (+ b when compensating) − D q̇ with
+   F = F_phase + Kp ⊙ (p_ref − p) − Kd ⊙ v and M = Kp_rot ⊙ r θ − Kd_rot ⊙ ω (r θ the rotation from the hand's
+   orientation to the one it had when the force stage began; v, ω = J q̇). Phases run one after another,
+   each until the hand passes its ``stop_y_m`` moving the way its force pushes, or ``max_s`` has passed; the
+   list repeats ``cycles`` times (the wipe's strokes). A phase with ``release`` opens the gripper as it ends
+   (the throw's y_stop); the arm then follows through for ``follow_s`` with the PD alone (no phase force),
+   so the hand does not brake while the fingers are still opening round the brick.
+3. **Hold**: after the last phase the servo holds the joints where they were then (brakes the arm).
+
+Commands are joint torques clipped to the motors' ranges (the metrics count clipped ticks from ``ctrl``).
+The gripper is driven by ``TorqueGripper``, which reads the arm's release flag.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, Timeline
+from dezniro.kinematics.twist import twist
+from dezniro.robots.actuators import POSITION_KP, POSITION_KV
+from dezniro.robots.denir import ARM_JOINTS, FINGERS, joint_dof_indices, joint_qpos_indices
+
+Vec = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+MAX_FORCE_N = 200.0  # no key asks the hand for more: Baxter's arm lifts a few kilograms
+
+
+@dataclass(frozen=True)
+class ForcePhase:
+    """One phase of the force stage: a constant hand force [N], the PD reference point, when it ends."""
+
+    force_n: Vec3 = field(metadata={"min": -MAX_FORCE_N, "max": MAX_FORCE_N, "unit": "N"})
+    stop_y_m: float | None = field(default=None, metadata={"min": -1.5, "max": 1.5, "unit": "m"})
+    max_s: float = field(default=10.0, metadata={"gt": 0.0, "max": 120.0, "unit": "s"})
+    ref_m: Vec3 | None = field(default=None, metadata={"min": -2.0, "max": 3.0, "unit": "m"})  # None: where it starts
+    release: bool = False
+
+    def check(self) -> tuple[str, str] | None:
+        """A phase that ends at a y needs a force along y to get there."""
+        if self.stop_y_m is not None and self.force_n[1] == 0.0:
+            return "stop_y_m", "a phase that stops at a y needs force_n[1] != 0 to push the hand there"
+        return None
+
+
+@dataclass(frozen=True)
+class ForceGains:
+    """The Cartesian PD and the joint damping of the force stage. The lab's wipe: kp (400, 0, 0) N/m about
+    x = 0.75 m; kd 20 (1, 0.2, 1) N·s/m; kd_rot (120, 0, 0) N·m·s/rad (its −6 ω_x term); no orientation
+    stiffness. ``kp_rot`` and ``joint_kd`` are beyond the lab (0 gives the lab's law exactly)."""
+
+    kp_n_m: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "max": 5000.0, "unit": "N/m"})
+    kd_n_s_m: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "max": 500.0, "unit": "N·s/m"})
+    kp_rot_nm_rad: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "max": 500.0, "unit": "N·m/rad"})
+    kd_rot_nm_s_rad: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "max": 500.0, "unit": "N·m·s/rad"})
+    joint_kd: float = field(default=0.0, metadata={"min": 0.0, "max": 50.0, "unit": "N·m·s/rad"})
+
+
+class TorqueArm:
+    """One arm through its torque motors: servo along ``timeline`` until ``force_s``, the force phases, hold."""
+
+    def __init__(self, side: str, timeline: Timeline, q_start: Vec, force_s: float,
+                 phases: tuple[ForcePhase, ...], cycles: int, gains: ForceGains, compensate: bool,
+                 follow_s: float = 0.0) -> None:
+        self.side, self.force_s, self.phases, self.cycles = side, force_s, phases, cycles
+        self.follow_s = follow_s
+        self.gains, self.compensate = gains, compensate
+        self.servo_ref = ArmSequence(side, timeline, q_start)  # its joint reference only (no servos here)
+        self.kp = np.array([POSITION_KP[j] for j in ARM_JOINTS])
+        self.kd = np.array([POSITION_KV[j] for j in ARM_JOINTS])
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.model = model
+        self.qadr = np.array(joint_qpos_indices(model, self.side))
+        self.dofs = np.array(joint_dof_indices(model, self.side))
+        self.site = model.site(f"{self.side}/tcp").id
+        acts = [model.actuator(f"{self.side}/{j}").id for j in ARM_JOINTS]
+        self.lo, self.hi = model.actuator_ctrlrange[acts].T.copy()
+        self._jac = np.zeros((6, model.nv))
+        self._qacc = np.zeros(model.nv)
+        self._tau = np.zeros(model.nv)
+        self._quat = np.zeros(4)
+        self.stage = "servo"
+        self.k = 0  # the phase index over all cycles
+        self.released = False
+        self.released_s: float | None = None
+        self.phase_started_s = 0.0
+        self._q_hold: Vec | None = None
+        self._ref: Vec | None = None
+        self._quat_ref: Vec | None = None
+
+    def _bias(self, data: mujoco.MjData) -> Vec:
+        return data.qfrc_bias[self.dofs] if self.compensate else np.zeros(len(self.dofs))
+
+    def _servo(self, data: mujoco.MjData, q_ref: Vec, qd_ref: Vec, qdd_ref: Vec) -> Vec:
+        self._qacc[:] = 0.0
+        self._qacc[self.dofs] = qdd_ref
+        mujoco.mj_mulM(self.model, data, self._tau, self._qacc)
+        q, qd = data.qpos[self.qadr], data.qvel[self.dofs]
+        return self._bias(data) + self._tau[self.dofs] + self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
+
+    def _phase(self) -> ForcePhase:
+        return self.phases[self.k % len(self.phases)]
+
+    def _start_phase(self, data: mujoco.MjData, p: Vec) -> None:
+        self.phase_started_s = data.time
+        ref = self._phase().ref_m
+        self._ref = p.copy() if ref is None else np.asarray(ref, dtype=float)
+
+    def _phase_over(self, data: mujoco.MjData, p: Vec) -> bool:
+        phase = self._phase()
+        if data.time - self.phase_started_s >= phase.max_s - 1e-9:
+            return True
+        if phase.stop_y_m is None:
+            return False
+        return (p[1] <= phase.stop_y_m) if phase.force_n[1] < 0 else (p[1] >= phase.stop_y_m)
+
+    def __call__(self, data: mujoco.MjData) -> Vec:
+        if self.stage == "servo":
+            if data.time + 1e-9 < self.force_s:
+                q, qd, qdd = self.servo_ref.reference(data.time)
+                return np.clip(self._servo(data, q, qd, qdd), self.lo, self.hi)
+            self.stage = "force"
+            mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
+            self._quat_ref = self._quat.copy()
+            self._start_phase(data, data.site_xpos[self.site])
+        if self.stage == "force":
+            p = data.site_xpos[self.site]
+            while self._phase_over(data, p):
+                if self._phase().release and not self.released:
+                    self.released, self.released_s = True, data.time
+                    self.stage = "follow"
+                    break
+                self.k += 1
+                if self.k >= self.cycles * len(self.phases):
+                    self.stage = "hold"
+                    self._q_hold = data.qpos[self.qadr].copy()
+                    break
+                self._start_phase(data, p)
+            else:
+                return np.clip(self._force(data, p), self.lo, self.hi)
+        if self.stage == "follow":  # after a release: no phase force, the PD alone, while the fingers open
+            assert self.released_s is not None
+            if data.time - self.released_s < self.follow_s - 1e-9:
+                return np.clip(self._force(data, data.site_xpos[self.site], push=False), self.lo, self.hi)
+            self.stage = "hold"
+            self._q_hold = data.qpos[self.qadr].copy()
+        zero = np.zeros(len(self.dofs))
+        assert self._q_hold is not None
+        return np.clip(self._servo(data, self._q_hold, zero, zero), self.lo, self.hi)
+
+    def _force(self, data: mujoco.MjData, p: Vec, push: bool = True) -> Vec:
+        """The lab's τ = Jᵀ [F; M] with the Cartesian PD, plus bias and joint damping."""
+        g = self.gains
+        jp, jr = self._jac[:3], self._jac[3:]
+        mujoco.mj_jacSite(self.model, data, jp, jr, self.site)
+        j = self._jac[:, self.dofs]
+        qd = data.qvel[self.dofs]
+        vel = j @ qd
+        mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
+        assert self._ref is not None and self._quat_ref is not None
+        rot = twist(p, self._quat, p, self._quat_ref, 1.0)[3:]  # r θ from the hand to its reference orientation
+        phase = self._phase()
+        f = ((np.asarray(phase.force_n) if push else 0.0) + np.asarray(g.kp_n_m) * (self._ref - p)
+             - np.asarray(g.kd_n_s_m) * vel[:3])
+        moment = np.asarray(g.kp_rot_nm_rad) * rot - np.asarray(g.kd_rot_nm_s_rad) * vel[3:]
+        return j.T @ np.concatenate([f, moment]) + self._bias(data) - g.joint_kd * qd
+
+
+class TorqueGripper:
+    """A gripper that plays its step timeline, then opens when its arm's force phase releases."""
+
+    def __init__(self, timeline: Timeline, arm: TorqueArm) -> None:
+        self.timeline, self.arm = timeline, arm
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._out = np.zeros(len(FINGERS))
+
+    def __call__(self, data: mujoco.MjData) -> Vec:
+        target = FINGER_OPEN_M
+        for t_cmd, value in self.timeline.gripper:
+            if t_cmd <= data.time + 1e-9:
+                target = value
+        self._out[:] = FINGER_OPEN_M if self.arm.released else target
+        return self._out

@@ -1,0 +1,485 @@
+"""The interaction lab's torque control (tasks H–I, ``task = "torque"``): one arm through its torque motors,
+the other holding.
+
+The arm plays the file's ``[[steps]]`` (the pick, a pull-back) as position control built on the motors,
+then the ``[force]`` phases: the lab's τ = Jᵀ F with its Cartesian PD (``dezniro.control.force``). What
+the scene holds decides what is measured: with ``[throw]`` the thrown brick and the wall (bricks knocked,
+release speed, where the brick first touched the wall), with ``[wipe]`` the sponge (the table area its
+contact patch swept, the normal force, contact time, tilt) and a coverage map. Every torque run counts the
+motors' saturated ticks and the arm–arm, arm–table and arm–wall contacts. All of it from the logged state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar, Literal
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro import plots
+from dezniro.control.force import ForceGains, ForcePhase, TorqueArm, TorqueGripper
+from dezniro.control.groups import GroupedController
+from dezniro.control.sequence import FINGER_OPEN_M, StepConfig, plan_sequence
+from dezniro.errors import ModelError, ScenarioError
+from dezniro.kinematics.ik import ArmIk, UnreachablePose
+from dezniro.names import compile_spec, subtree_geoms
+from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_qpos, joint_qpos_indices
+from dezniro.scenario import Scenario
+from dezniro.scenes import table
+from dezniro.scenes.objects import (
+    TABLE_TOP_Z_M,
+    BrickConfig,
+    ObjectsConfig,
+    SpongeConfig,
+    WallConfig,
+    start_pose,
+    wall_bricks,
+)
+from dezniro.sim.episode import Episode
+from dezniro.sim.loop import Controller
+from dezniro.sim.observers import TrajectoryLogger
+from dezniro.tasks.base import (
+    Arrays,
+    Metrics,
+    RunContext,
+    Setup,
+    SimulationParams,
+    TaskResult,
+    compile_checked,
+    simulate,
+    unreachable,
+)
+
+Side = Literal["left", "right"]
+GRIPPER_OPENING_M = 2 * FINGER_OPEN_M  # the pads' widest gap [m]
+TABLE_HALF_M = (0.4, 0.8)  # the table top's half sizes (assets/scenes/table.xml), about its centre
+TABLE_CENTRE_XY_M = (0.75, 0.0)
+WALL_SETTLE_S = 0.5  # a dry-stacked wall sinks ~2 mm into its soft contacts in the first 0.1 s, then stands
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Gravity, who compensates it, and MuJoCo's sleeping. The lab: ``gravity_m_s2 = 0.01`` and no
+    compensation (τ_g dropped); beyond the lab: full gravity with MuJoCo's bias forces b(q, q̇) added to every
+    torque command. ``sleep``: MuJoCo puts bodies that have come to rest to sleep (skipped by the solver) and
+    wakes them when something awake touches them: a resting wall costs nothing until the brick comes."""
+
+    gravity_m_s2: float = field(default=9.81, metadata={"min": 0.0, "max": 20.0, "unit": "m/s²"})
+    compensate: bool = True
+    sleep: bool = False
+
+
+@dataclass(frozen=True)
+class ForceConfig:
+    """The arm that moves, its force phases (repeated ``cycles`` times) and the force law's gains."""
+
+    phases: tuple[ForcePhase, ...] = field(metadata={"min_len": 1})
+    arm: Side = "left"
+    cycles: int = field(default=1, metadata={"min": 1, "max": 100})
+    gains: ForceGains = ForceGains()
+    follow_s: float = field(default=0.1, metadata={"min": 0.0, "max": 2.0, "unit": "s"})  # after a release
+
+
+@dataclass(frozen=True)
+class ThrowConfig:
+    """What the throw metrics watch: the thrown brick and the wall."""
+
+    object: str = "brick"
+    wall: str = "wall"
+
+
+@dataclass(frozen=True)
+class WipeConfig:
+    """What the wipe metrics watch: the sponge, the table region to wipe (x_min, x_max, y_min, y_max) [m]
+    and the coverage grid's cell size."""
+
+    region_m: tuple[float, float, float, float] = field(metadata={"min": -2.0, "max": 2.0, "unit": "m"})
+    object: str = "sponge"
+    cell_m: float = field(default=0.01, metadata={"min": 0.002, "max": 0.1, "unit": "m"})
+
+    def check(self) -> tuple[str, str] | None:
+        """A region with positive area."""
+        x0, x1, y0, y1 = self.region_m
+        if not (x1 > x0 and y1 > y0):
+            return "region_m", f"expected x_min < x_max and y_min < y_max, got {list(self.region_m)}"
+        return None
+
+
+@dataclass(frozen=True, kw_only=True)
+class TorqueParams(SimulationParams):
+    """The torque task's keys: the steps before the force stage, the force stage, the physics, the objects, and
+    what to measure (``[throw]`` and/or ``[wipe]``)."""
+
+    steps: tuple[StepConfig, ...] = field(metadata={"min_len": 1})
+    force: ForceConfig
+    physics: PhysicsConfig = PhysicsConfig()
+    bricks: tuple[BrickConfig, ...] = ()
+    walls: tuple[WallConfig, ...] = ()
+    sponges: tuple[SpongeConfig, ...] = ()
+    throw: ThrowConfig | None = None
+    wipe: WipeConfig | None = None
+    force_delay_s: float = field(default=0.2, metadata={"min": 0.0, "max": 10.0, "unit": "s"})
+
+    def objects(self) -> ObjectsConfig:
+        return ObjectsConfig(bricks=self.bricks, walls=self.walls, sponges=self.sponges)
+
+
+def build_world(p: TorqueParams) -> tuple[table.World, mujoco.MjModel]:
+    """The table with DE NIRO (torque motors), the objects, and the file's gravity and sleeping."""
+    world = table.build(DenirConfig(arms="torque"), p.objects())
+    world.spec.option.gravity = [0.0, 0.0, -p.physics.gravity_m_s2]
+    if p.physics.sleep:
+        world.spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    return world, compile_spec(world.spec)
+
+
+def _check_wall(src: Path, i: int, w: WallConfig) -> None:
+    """A wall stands wholly on the table top or wholly beside the table on the floor."""
+    key = f"walls[{i}]"
+    on_table = abs(w.origin_m[2] - TABLE_TOP_Z_M) < 1e-6
+    on_floor = abs(w.origin_m[2]) < 1e-6
+    if not (on_table or on_floor):
+        raise ScenarioError(f"{src}: key '{key}.origin_m': a wall stands on the table (z = {TABLE_TOP_Z_M} m) or "
+                            f"the floor (z = 0), got z = {w.origin_m[2]:g}")
+    (cx, cy), (hx, hy) = TABLE_CENTRE_XY_M, TABLE_HALF_M
+    for name, centre, size in wall_bricks(w):
+        yaw = math.radians(w.yaw_deg)
+        ex = abs(math.cos(yaw)) * size[0] / 2 + abs(math.sin(yaw)) * size[1] / 2  # the brick's footprint
+        ey = abs(math.sin(yaw)) * size[0] / 2 + abs(math.cos(yaw)) * size[1] / 2
+        inside = abs(centre[0] - cx) + ex <= hx and abs(centre[1] - cy) + ey <= hy
+        clear = abs(centre[0] - cx) - ex >= hx or abs(centre[1] - cy) - ey >= hy
+        if on_table and not inside:
+            raise ScenarioError(f"{src}: key '{key}.origin_m': brick {name} at ({centre[0]:.3f}, {centre[1]:.3f}) m "
+                                f"overhangs the table top (x {cx - hx:g}..{cx + hx:g}, y {cy - hy:g}..{cy + hy:g} m)")
+        if on_floor and not clear:
+            raise ScenarioError(f"{src}: key '{key}.origin_m': brick {name} at ({centre[0]:.3f}, {centre[1]:.3f}) m "
+                                "stands under the table; a wall on the floor must be clear of it")
+
+
+class TorqueTask:
+    """``task = "torque"``."""
+
+    name: ClassVar[str] = "torque"
+    Params: ClassVar[type] = TorqueParams
+
+    def validate(self, scenario: Scenario[TorqueParams]) -> None:
+        p = scenario.params
+        src = scenario.source
+        side = p.force.arm
+        for i, step in enumerate(p.steps):
+            if step.arm != side:
+                raise ScenarioError(f"{src}: key 'steps[{i}].arm': only the force arm ('{side}') moves under "
+                                    f"torque control; the other holds")
+        for i, w in enumerate(p.walls):
+            _check_wall(src, i, w)
+        for i, s in enumerate(p.sponges):
+            if min(s.size_m[:2]) > GRIPPER_OPENING_M - 0.01:
+                raise ScenarioError(f"{src}: key 'sponges[{i}].size_m': the gripper opens {GRIPPER_OPENING_M:g} m; "
+                                    f"a sponge {min(s.size_m[:2]):g} m across does not fit between the pads "
+                                    "with 1 cm to spare")
+        bricks = {b.name for b in p.bricks}
+        if p.throw is not None:
+            if p.throw.object not in bricks:
+                raise ScenarioError(f"{src}: key 'throw.object': no brick named '{p.throw.object}'; "
+                                    f"valid: {', '.join(sorted(bricks)) or '(none)'}")
+            if p.throw.wall not in {w.name for w in p.walls}:
+                raise ScenarioError(f"{src}: key 'throw.wall': no wall named '{p.throw.wall}'")
+            if not any(ph.release for ph in p.force.phases):
+                raise ScenarioError(f"{src}: key 'force.phases': a throw needs a phase with release = true")
+        if p.wipe is not None and p.wipe.object not in {s.name for s in p.sponges}:
+            raise ScenarioError(f"{src}: key 'wipe.object': no sponge named '{p.wipe.object}'")
+        world, _ = self._world(scenario)
+        model = compile_checked(world.spec, scenario, p.control_dt_s)
+        last = next((s for s in reversed(p.steps) if s.xyz_m is not None), None)
+        if last is None or last.xyz_m is None or last.rpy is None:
+            raise ScenarioError(f"{src}: key 'steps': the force stage starts from the last step's pose; "
+                                "give at least one step with xyz_m and rpy")
+        ik = ArmIk(model)
+        q0 = arm_qpos(model, model.qpos0)
+        y = last.xyz_m[1]
+        for i, ph in enumerate(p.force.phases):  # each stop must lie ahead of the hand, and within reach
+            if ph.stop_y_m is None:
+                continue
+            key = f"force.phases[{i}].stop_y_m"
+            if (ph.stop_y_m - y) * ph.force_n[1] <= 0:
+                raise ScenarioError(f"{src}: key '{key}': the hand starts this phase at y = {y:g} m and force_n[1] = "
+                                    f"{ph.force_n[1]:g} N pushes it away from stop_y_m = {ph.stop_y_m:g} m")
+            try:
+                ik.solve(q0, side, (last.xyz_m[0], ph.stop_y_m, last.xyz_m[2]), last.rpy)
+            except UnreachablePose as err:
+                raise ScenarioError(f"{src}: key '{key}': the hand cannot reach y = {ph.stop_y_m:g} m at the "
+                                    f"launch height: {err}") from err
+            y = ph.stop_y_m
+
+    def _world(self, scenario: Scenario[TorqueParams]) -> tuple[table.World, mujoco.MjModel]:
+        try:
+            return build_world(scenario.params)
+        except ModelError as err:
+            raise ModelError(f"{scenario.source}: the objects do not build: {err}") from err
+
+    def metric_names(self, scenario: Scenario[TorqueParams]) -> set[str]:
+        p = scenario.params
+        names = {"arm_arm_contacts", "arm_table_contacts", "saturated_ticks", "saturated_fraction",
+                 "force_stage_s", "force_stage_end_s", "phases_run", "duration_s", "unreachable", "other_arm_drift_m"}
+        names |= {f"peak_torque_{j}_Nm" for j in ARM_JOINTS}
+        if p.throw is not None:
+            names |= {"wall_bricks", "bricks_knocked", "knocked_fraction", "released", "release_speed_m_s",
+                      "release_y_m", "wall_hit", "first_touch_along_m", "first_touch_height_m", "arm_wall_contacts",
+                      "wall_moved_before_hit_m", "wall_settle_m", "thrown_on_table"}
+        if p.wipe is not None:
+            names |= {"coverage_fraction", "normal_force_mean_N", "normal_force_min_N", "normal_force_max_N",
+                      "contact_fraction", "sponge_tilt_max_deg", "sponge_held_at_end", "wipe_s"}
+        return names
+
+    def setup(self, scenario: Scenario[TorqueParams]) -> Setup:
+        """The world, the step timeline (IK), the force controller, the logger.
+
+        Raises:
+            UnreachablePose: a step's pose cannot be reached (nothing has moved).
+        """
+        p = scenario.params
+        side = p.force.arm
+        world, model = build_world(p)
+        q_start = arm_qpos(model, model.qpos0)
+        timelines, t_end, _ = plan_sequence(model, q_start.copy(), p.steps)
+        force_s = t_end + p.force_delay_s
+        arm = TorqueArm(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy(), force_s,
+                        p.force.phases, p.force.cycles, p.force.gains, p.physics.compensate, p.force.follow_s)
+        controllers: dict[str, Controller] = {f"{side}_arm": arm,
+                                              f"{side}_gripper": TorqueGripper(timelines[side], arm)}
+        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
+        both_arms = watch["arm_table"][0]
+        bodies: list[str] = []
+        positions: list[str] = []
+        if p.throw is not None:
+            wall = next(w for w in p.walls if w.name == p.throw.wall)
+            wall_geoms = [model.geom(name).id for name, _, _ in wall_bricks(wall)]
+            watch["arm_wall"] = (both_arms, wall_geoms)
+            watch["thrown_wall"] = ([model.geom(p.throw.object).id], wall_geoms)
+            watch["thrown_table"] = ([model.geom(p.throw.object).id], [model.geom(table.SUPPORT_GEOM).id])
+            positions.append("thrown_wall")
+            bodies += [p.throw.object] + [name for name, _, _ in wall_bricks(wall)]
+        if p.wipe is not None:
+            watch["sponge_table"] = ([model.geom(p.wipe.object).id], [model.geom(table.SUPPORT_GEOM).id])
+            pads = subtree_geoms(model, f"{side}/hand")
+            watch["sponge_hand"] = ([model.geom(p.wipe.object).id], pads)
+            positions.append("sponge_table")
+            bodies.append(p.wipe.object)
+        free: dict[str, BrickConfig | SpongeConfig] = {o.name: o for o in p.bricks}
+        free.update({o.name: o for o in p.sponges})
+        free_qpos = {name: int(model.jnt_qposadr[model.joint(name).id]) for name in free}
+
+        def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
+            data.qpos[:] = q_start
+            for name, obj in free.items():
+                pos, quat = start_pose(obj, seed)
+                a = free_qpos[name]
+                data.qpos[a:a + 3], data.qpos[a + 3:a + 7] = pos, quat
+
+        other = "right" if side == "left" else "left"
+        logger = TrajectoryLogger(sites=(f"{side}/tcp", f"{other}/tcp"), bodies=tuple(bodies), watch_contacts=watch,
+                                  contact_forces=p.wipe is not None, contact_positions=positions)
+        episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
+                          changes=world.changes, groups=world.groups)
+        return Setup(world.spec, episode, GroupedController(world.groups, controllers), logger,
+                     extra={"force_s": force_s})
+
+    def measure(self, scenario: Scenario[TorqueParams], setup: Setup, arrays: Arrays) -> Metrics:
+        """Saturation, contacts, and the throw's or the wipe's metrics, from the log."""
+        p = scenario.params
+        side = p.force.arm
+        other = "right" if side == "left" else "left"
+        model = setup.episode.model
+        t = arrays["time"]
+        force_s = float(setup.extra["force_s"])
+        acts = [model.actuator(f"{side}/{j}").id for j in ARM_JOINTS]
+        limits = np.abs(model.actuator_ctrlrange[acts]).min(axis=1)
+        ctrl = arrays["ctrl"][:, acts]
+        saturated = np.any(np.abs(ctrl) >= limits - 1e-9, axis=1)
+        other_tcp = arrays[f"pos/{other}/tcp"]
+        m: Metrics = {
+            "arm_arm_contacts": int(arrays["contacts/arm_arm"].max()),
+            "arm_table_contacts": int(arrays["contacts/arm_table"].max()),
+            "saturated_ticks": int(np.count_nonzero(saturated)),
+            "saturated_fraction": float(np.mean(saturated)),
+            "force_stage_s": round(force_s, 9),
+            "other_arm_drift_m": float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
+            "duration_s": round(float(t[-1]), 9),
+            "unreachable": False,
+        }
+        for k, j in enumerate(ARM_JOINTS):
+            m[f"peak_torque_{j}_Nm"] = float(np.abs(ctrl[:, k]).max())
+        fingers = [model.actuator(f"{side}/{f}").id for f in ("finger_left", "finger_right")]
+        grip = arrays["ctrl"][:, fingers[0]]
+        after = t >= force_s - 1e-9  # from the force stage's start to the run's end
+        opened = np.flatnonzero(after & (grip >= FINGER_OPEN_M - 1e-12))
+        release_k = int(opened[0]) if opened.size else None
+        m["phases_run"], force_end_s = force_phases(arrays, p, side, force_s)
+        m["force_stage_end_s"] = round(force_end_s, 9)
+        if p.throw is not None:
+            m.update(_throw_metrics(p, model, arrays, release_k))
+        if p.wipe is not None:
+            pushing = after & (t <= force_end_s + 1e-9)
+            m.update(_wipe_metrics(p, model, arrays, pushing))
+        return m
+
+    def run(self, scenario: Scenario[TorqueParams], ctx: RunContext) -> TaskResult:
+        p = scenario.params
+        try:
+            setup = self.setup(scenario)
+        except UnreachablePose as err:
+            return unreachable(err)
+        arrays = simulate(setup, scenario, ctx)
+        m = self.measure(scenario, setup, arrays)
+        files: list[str] = []
+        parts = [f"{m['saturated_ticks']} saturated ticks"]
+        if p.throw is not None:
+            parts.insert(0, f"{m['bricks_knocked']} of {m['wall_bricks']} wall bricks knocked, released at "
+                            f"{float(m['release_speed_m_s'] or 0.0):.2f} m/s")  # type: ignore[arg-type]
+        if p.wipe is not None:
+            parts.insert(0, f"swept {float(m['coverage_fraction']) * 100:.0f} % of the region, normal force "  # type: ignore[arg-type]
+                            f"{float(m['normal_force_mean_N'] or 0.0):.1f} N mean, tilt up to "  # type: ignore[arg-type]
+                            f"{float(m['sponge_tilt_max_deg']):.1f}°")  # type: ignore[arg-type]
+            if ctx.out_dir is not None:
+                t = arrays["time"]
+                strokes = (t >= float(m["force_stage_s"]) - 1e-9) & (t <= float(m["force_stage_end_s"]) + 1e-9)  # type: ignore[arg-type]
+                grid, _ = coverage_grid(p.wipe, arrays, strokes)
+                files.append(plots.plot_coverage((grid * p.control_dt_s).astype(np.float64), p.wipe.region_m, p.wipe.cell_m, ctx.out_dir))
+        return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary="; ".join(parts),
+                          sim_time_s=p.duration_s)
+
+
+def force_phases(arrays: Arrays, p: TorqueParams, side: str, force_s: float) -> tuple[int, float]:
+    """How many force phases ended within the run, and when the force stage ended [s] (the run's end if it
+    did not): replayed from the logged TCP track with the controller's own rule (the hand passing each stop
+    the way its force pushes, or the phase timing out)."""
+    t, y = arrays["time"], arrays[f"pos/{side}/tcp"][:, 1]
+    k, started = 0, force_s
+    total = len(p.force.phases) * p.force.cycles
+    for i in np.flatnonzero(t >= force_s - 1e-9):
+        while k < total:
+            ph = p.force.phases[k % len(p.force.phases)]
+            timed_out = t[i] - started >= ph.max_s - 1e-9
+            passed = ph.stop_y_m is not None and ((y[i] <= ph.stop_y_m) if ph.force_n[1] < 0 else (y[i] >= ph.stop_y_m))
+            if not (timed_out or passed):
+                break
+            k, started = k + 1, float(t[i])
+            if ph.release:  # a release ends the force stage: the arm follows through, then holds
+                return k, started
+        if k >= total:
+            return k, started
+    return k, float(t[-1])
+
+
+def _throw_metrics(p: TorqueParams, model: mujoco.MjModel, arrays: Arrays, release_k: int | None) -> Metrics:
+    assert p.throw is not None
+    wall = next(w for w in p.walls if w.name == p.throw.wall)
+    bricks = wall_bricks(wall)
+    pos = np.stack([arrays[f"pos/{name}"] for name, _, _ in bricks], axis=1)  # (n, bricks, 3)
+    settled = min(int(np.searchsorted(arrays["time"], WALL_SETTLE_S)), len(pos) - 1)
+    start, end = pos[settled], pos[-1]
+    length, _, height = wall.brick_size_m
+    moved = np.linalg.norm(end - start, axis=1)
+    lowered = start[:, 2] - end[:, 2]
+    knocked = (moved > length / 2) | (lowered > height / 4)
+    hits = arrays["contacts/thrown_wall"]
+    touched = np.flatnonzero(hits > 0)
+    m: Metrics = {
+        "wall_bricks": len(bricks),
+        "bricks_knocked": int(np.count_nonzero(knocked)),
+        "knocked_fraction": float(np.mean(knocked)),
+        "arm_wall_contacts": int(arrays["contacts/arm_wall"].max()),
+        "wall_hit": bool(touched.size),
+        "released": release_k is not None,
+        "release_speed_m_s": None,
+        "release_y_m": None,
+        "first_touch_along_m": None,
+        "first_touch_height_m": None,
+    }
+    dof = int(model.jnt_dofadr[model.joint(p.throw.object).id])
+    if release_k is not None:
+        m["release_speed_m_s"] = float(np.linalg.norm(arrays["qvel"][release_k, dof:dof + 3]))
+        m["release_y_m"] = float(arrays[f"pos/{p.throw.object}"][release_k, 1])
+    first = int(touched[0]) if touched.size else len(arrays["time"]) - 1
+    m["wall_settle_m"] = float(np.linalg.norm(start - pos[0], axis=1).max())
+    # the wall stood still from settling until the brick came (nothing else knocked it)
+    m["wall_moved_before_hit_m"] = float(np.linalg.norm(pos[settled: max(first, settled) + 1] - start, axis=2).max())
+    if touched.size:
+        ticks, points = arrays["contact_tick/thrown_wall"], arrays["contact_pos/thrown_wall"]
+        point = points[ticks == first].mean(axis=0)
+        yaw = math.radians(wall.yaw_deg)
+        along = np.array([math.cos(yaw), math.sin(yaw)])
+        m["first_touch_along_m"] = float((point[:2] - np.asarray(wall.origin_m[:2])) @ along)
+        m["first_touch_height_m"] = float(point[2] - wall.origin_m[2])
+    m["thrown_on_table"] = bool(arrays["contacts/thrown_table"][-1] > 0)
+    return m
+
+
+def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> tuple[NDArray[np.int64], float]:
+    """Ticks each cell of the region spent under the sponge's contact patch during the ticks ``during`` (the
+    strokes), and the covered fraction.
+
+    A tick's patch is the convex hull of its sponge–table contact points (the polygon MuJoCo's box–box
+    contacts outline); a cell is under it when its centre is inside. With fewer than three points (an edge
+    or corner down), the cells holding the points count."""
+    from matplotlib.path import Path as Polygon
+    from scipy.spatial import ConvexHull, QhullError
+
+    x0, x1, y0, y1 = w.region_m
+    nx, ny = max(1, round((x1 - x0) / w.cell_m)), max(1, round((y1 - y0) / w.cell_m))
+    cx = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    cy = y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny
+    centres = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2)
+    counts = np.zeros(nx * ny, dtype=np.int64)
+    ticks, points = arrays["contact_tick/sponge_table"], arrays["contact_pos/sponge_table"][:, :2]
+    keep = during[ticks]
+    ticks, points = ticks[keep], points[keep]
+    if ticks.size:
+        bounds = np.flatnonzero(np.diff(ticks)) + 1
+        for group in np.split(points, bounds):
+            inside = np.zeros(len(centres), dtype=bool)
+            try:
+                hull = ConvexHull(group) if len(group) >= 3 else None
+            except QhullError:  # collinear points: an edge down
+                hull = None
+            if hull is not None:
+                inside = Polygon(group[hull.vertices]).contains_points(centres)
+            else:
+                ix = np.floor((group[:, 0] - x0) / (x1 - x0) * nx).astype(int)
+                iy = np.floor((group[:, 1] - y0) / (y1 - y0) * ny).astype(int)
+                ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+                inside[ix[ok] * ny + iy[ok]] = True
+            counts += inside
+    grid = counts.reshape(nx, ny)
+    return grid, float(np.mean(grid > 0))
+
+
+def _wipe_metrics(p: TorqueParams, model: mujoco.MjModel, arrays: Arrays, after: NDArray[np.bool_]) -> Metrics:
+    """The wipe's metrics; ``after`` marks the ticks of the force stage (the strokes)."""
+    assert p.wipe is not None
+    _, covered = coverage_grid(p.wipe, arrays, after)
+    touching = arrays["contacts/sponge_table"] > 0
+    force = arrays["contact_force/sponge_table"]
+    pressed = after & touching
+    quat = arrays[f"quat/{p.wipe.object}"]
+    # the sponge's tilt: the angle between its own z axis and the world's, from its orientation (w, x, y, z)
+    z_up = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)
+    tilt = np.degrees(np.arccos(np.clip(z_up, -1.0, 1.0)))
+    held = arrays["contacts/sponge_hand"] > 0
+    return {
+        "coverage_fraction": covered,
+        "normal_force_mean_N": float(force[pressed].mean()) if pressed.any() else None,
+        "normal_force_min_N": float(force[pressed].min()) if pressed.any() else None,
+        "normal_force_max_N": float(force[pressed].max()) if pressed.any() else None,
+        "contact_fraction": float(np.mean(touching[after])) if after.any() else 0.0,
+        "sponge_tilt_max_deg": float(tilt.max()),
+        "sponge_held_at_end": bool(held[-1]),
+        "wipe_s": round(float(np.count_nonzero(after)) * p.control_dt_s, 9),
+    }
+
+
