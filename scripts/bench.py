@@ -181,6 +181,39 @@ def bench_realtime() -> dict[str, dict[str, float]]:
     return out
 
 
+def bench_wall_sizes(rows: Sequence[int] = (2, 4, 8, 16)) -> dict[str, dict[str, float]]:
+    """wall-demolish with walls of 11, 22, 44 and 88 bricks (2 to 16 courses of 5): our run's wall time per
+    simulated second (headless, replay and metrics included) beside raw mj_step replaying the same controls on
+    the same model from the same state, and the same raw replay with MuJoCo's sleeping switched off."""
+    out: dict[str, dict[str, float]] = {}
+    for r in rows:
+        sc = load("wall-demolish", [f"walls.0.rows={r}"])
+        task = task_of(sc)
+        t0 = time.perf_counter()
+        result = task.run(sc, ALL_CORES)
+        ours = time.perf_counter() - t0
+        raw = {}
+        for sleep in (True, False):
+            setup = task.setup(sc)
+            ep = setup.episode
+            m, d = ep.model, ep.data
+            if not sleep:
+                m.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+            ep.reset(sc.seed)
+            controls = result.arrays["ctrl"]
+            t0 = time.perf_counter()
+            for u in controls:
+                d.ctrl[:] = u
+                mujoco.mj_step(m, d, ep.substeps)
+            raw[sleep] = time.perf_counter() - t0
+        n = len([name for name in result.arrays if name.startswith("pos/wall/")])
+        sim = result.sim_time_s
+        out[f"{n}_bricks"] = {"bricks": n, "ours_s_per_sim_s": ours / sim, "raw_mj_step_s_per_sim_s": raw[True] / sim,
+                              "raw_no_sleep_s_per_sim_s": raw[False] / sim, "realtime_factor": sim / ours,
+                              "knocked_fraction": float(result.metrics["knocked_fraction"])}  # type: ignore[arg-type]
+    return out
+
+
 def bench_planning() -> dict[str, dict[str, float]]:
     """Planning wall time on the lab's map: our PRM (2000 samples, max_dist 5 m) built and queried, our
     RRT-Connect, and OMPL's PRM and RRTConnect on the same map, start and goal if OMPL is installed."""
@@ -273,6 +306,7 @@ def main() -> int:
         "controller_pinv_circle": bench_controller_cost("velocity-circle"),
         "controller_mink": bench_controller_cost("velocity-circle-mink"),
         "realtime": bench_realtime(),
+        "wall_sizes": bench_wall_sizes(),
         "robustness_brick_pass": bench_robustness(),
         "planning": bench_planning(),
         "video_arm_pid": bench_video(),
@@ -307,10 +341,17 @@ def main() -> int:
           f"{v2['bare_ms_per_frame']:.1f} | {v2['ratio']:.2f}x | |")
     print(f"| brick-pass robustness (perturbed start) | {rb['succeeded']} / {rb['seeds']} seeds | | | ≥ 19 / 20 |")
     for name, r in results["realtime"].items():
-        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x"}.get(
+        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x", "wall-demolish": "≥ 10x",
+                  "table-wipe": "≥ 20x", "table-wipe-no-omega": "≥ 20x"}.get(
             name, "≥ 30x" if name.startswith("velocity") else "≥ 200x")
         print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
               f"{r['realtime_factor']:.0f}x | {target} |")
+    print("\n| wall-demolish, wall of | ours [s per sim s] | raw mj_step, sleeping [s per sim s] | raw, no sleeping "
+          "| real-time factor | knocked |")
+    print("|---|---|---|---|---|---|")
+    for r in results["wall_sizes"].values():
+        print(f"| {r['bricks']} bricks | {r['ours_s_per_sim_s']:.3f} | {r['raw_mj_step_s_per_sim_s']:.3f} | "
+              f"{r['raw_no_sleep_s_per_sim_s']:.3f} | {r['realtime_factor']:.1f}x | {r['knocked_fraction'] * 100:.0f} % |")
     print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] |")
     print("|---|---|---|")
     for name, r in results["planning"].items():

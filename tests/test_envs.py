@@ -16,7 +16,7 @@ SIMULATED = [n for n in sorted(scenario_files()) if simulated(load(n)) is not No
 
 def test_every_task_that_simulates_has_a_scenario_here():
     tasks = {load(n).common.task for n in SIMULATED}
-    assert tasks == {"arm-targets", "arm-gain-sweep", "drive", "manipulate", "velocity"}
+    assert tasks == {"arm-targets", "arm-gain-sweep", "drive", "manipulate", "velocity", "torque"}
 
 
 @pytest.mark.parametrize("name", SIMULATED)

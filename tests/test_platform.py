@@ -27,6 +27,10 @@ KEYS = {
     "drive": ("drive-prm", "model.scene='denir/scene.xml'", "drive.speed_m_s=0.8", "time_to_goal_s"),
     "manipulate": ("brick-pass", "model.scene='arm3/scene.xml'", "bricks.0.mass_kg=0.25", "peak_torque_left_s1_Nm"),
     "velocity": ("velocity-circle", "goal.target='circle_red'", "reference.radius_m=0.08", "tcp_speed_error_rms_m_s"),
+    "torque": ("table-wipe", "goal.target='circle_red'", "force.phases.0.force_n=[0.0, -7.0, -10.0]",
+               "normal_force_mean_N"),
+    "torque-sweep": ("wall-force-sweep", "duration_s=10.0", "rows.0.set=['force.phases.0.force_n=[0.0, -2.0, 0.0]']",
+                     "row_1_release_speed_m_s"),
 }
 
 
@@ -53,7 +57,7 @@ def test_a_key_the_task_reads_takes_effect(task):
     sc, changed = load(name), load(name, [used])
     if hasattr(sc.params, "duration_s"):  # shorter where the metric is still measured
         short = {"arm-targets": None, "arm-gain-sweep": "duration_s=3.0", "drive": None,
-                 "manipulate": "duration_s=8.0", "velocity": None}[task]
+                 "manipulate": "duration_s=8.0", "velocity": None, "torque": None}[task]
         if short:
             sc, changed = load(name, [short]), load(name, [used, short])
     before = TASKS[task].run(sc, HEADLESS).metrics[metric]

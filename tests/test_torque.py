@@ -1,0 +1,248 @@
+"""Torque control of one arm: the force law against MuJoCo, the wall, the sponge's metrics, the lab's
+findings, and bad input."""
+
+import json
+import re
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+
+from dezniro import runner
+from dezniro.control.force import ForceGains, ForcePhase, TorqueArm
+from dezniro.control.sequence import Timeline
+from dezniro.paths import SCENARIOS_DIR
+from dezniro.robots.denir import DenirConfig, arm_qpos, joint_dof_indices, joint_qpos_indices
+from dezniro.scenes import table
+from dezniro.scenes.objects import ObjectsConfig, WallConfig, wall_bricks
+from dezniro.tasks import load
+from dezniro.tasks.base import HEADLESS, simulate
+from dezniro.tasks.torque import TorqueTask, WipeConfig, coverage_grid
+from dezniro.tasks.torque_sweep import mujoco_verdict
+
+EXE = [sys.executable, "-m", "dezniro.cli"]
+WALL = (SCENARIOS_DIR / "wall-demolish.toml").read_text()
+WIPE = (SCENARIOS_DIR / "table-wipe.toml").read_text()
+
+
+@pytest.fixture(scope="module")
+def torque_world():
+    model = table.build(DenirConfig(arms="torque"), ObjectsConfig()).spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = arm_qpos(model, model.qpos0)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def force_arm(model, data, force=(3.0, -7.0, 11.0), gains=ForceGains(), compensate=False):
+    idx = joint_qpos_indices(model, "left")
+    arm = TorqueArm("left", Timeline(), data.qpos[idx].copy(), 0.0, (ForcePhase(force_n=force),), 1, gains,
+                    compensate)
+    arm.reset(model, data)
+    return arm
+
+
+def test_the_force_law_is_mujocos_jacobian_transpose(torque_world):
+    """τ = Jᵀ F with no PD: the same joint torques as MuJoCo's own mj_applyFT for that force at the TCP."""
+    model, data = torque_world
+    force = np.array([3.0, -7.0, 11.0])
+    tau = force_arm(model, data, force)(data)
+    qfrc = np.zeros(model.nv)
+    site = model.site("left/tcp")
+    mujoco.mj_applyFT(model, data, force, np.zeros(3), data.site_xpos[site.id], int(model.site_bodyid[site.id]), qfrc)
+    dofs = joint_dof_indices(model, "left")
+    np.testing.assert_allclose(tau, qfrc[dofs], atol=1e-12)
+    assert np.abs(tau).max() > 1.0, "the force must act"
+
+
+def test_bias_compensation_holds_the_arm_at_full_gravity(torque_world):
+    """With MuJoCo's bias forces added and no other torque, the unsupported arm stays where it is (it falls
+    without them)."""
+    model, _ = torque_world
+    drift = {}
+    for compensate in (True, False):
+        data = mujoco.MjData(model)
+        data.qpos[:] = arm_qpos(model, model.qpos0)
+        mujoco.mj_forward(model, data)
+        arm = force_arm(model, data, (0.0, 0.0, 0.0), compensate=compensate)
+        acts = [model.actuator(f"left/{j}").id for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+        start = data.site("left/tcp").xpos.copy()
+        for _ in range(250):  # 0.5 s
+            mujoco.mj_step1(model, data)
+            data.ctrl[acts] = arm(data)
+            mujoco.mj_step2(model, data)
+        drift[compensate] = float(np.linalg.norm(data.site("left/tcp").xpos - start))
+    assert drift[True] < 0.002 < 0.05 < drift[False]
+
+
+def test_a_controller_call_only_reads_the_state(torque_world):
+    model, data = torque_world
+    arm = force_arm(model, data, gains=ForceGains(kp_n_m=(100.0, 100.0, 100.0), kd_rot_nm_s_rad=(1.0, 1.0, 1.0)),
+                    compensate=True)
+    before = mujoco.MjData(model)
+    mujoco.mj_copyData(before, model, data)
+    arm(data)
+    for field in ("qpos", "qvel", "ctrl", "qacc_warmstart", "xpos", "site_xpos", "qfrc_bias"):
+        assert np.array_equal(getattr(before, field), getattr(data, field)), field
+
+
+@pytest.mark.parametrize("sleep", [False, True])
+def test_the_wall_stands_still_for_two_seconds(sleep):
+    """Built from the file's numbers (running bond, 33 bricks), the wall settles into its soft contacts in the
+    first 0.1 s and then stands: nothing moves more than 0.3 mm over the next 2 s, with or without sleeping."""
+    wall = WallConfig(name="wall", origin_m=(0.75, -0.3, 0.775), rows=6, columns=5)
+    spec = table.build(DenirConfig(arms="torque"), ObjectsConfig(walls=(wall,))).spec
+    if sleep:
+        spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = arm_qpos(model, model.qpos0)
+    mujoco.mj_forward(model, data)
+    bodies = [model.body(name).id for name, _, _ in wall_bricks(wall)]
+    assert len(bodies) == 33
+    acts = [model.actuator(f"{side}/{j}").id for side in ("left", "right") for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+    dofs = [d for side in ("left", "right") for d in joint_dof_indices(model, side)]
+
+    def step(n):
+        for _ in range(n):
+            mujoco.mj_step1(model, data)
+            data.ctrl[acts] = data.qfrc_bias[dofs]  # the arms hold themselves up, away from the wall
+            mujoco.mj_step2(model, data)
+
+    start = data.xpos[bodies].copy()
+    step(250)
+    settled = data.xpos[bodies].copy()
+    step(1000)
+    assert np.linalg.norm(settled - start, axis=1).max() < 0.003  # the soft contacts' sink
+    assert np.linalg.norm(data.xpos[bodies] - settled, axis=1).max() < 3e-4
+
+
+def test_coverage_of_a_known_patch():
+    """Four contact points outlining a 10 x 7 cm patch, held for 3 ticks, cover 70 of the 1 cm cells; a
+    point alone covers its cell; ticks outside ``during`` do not count."""
+    w = WipeConfig(region_m=(0.0, 0.2, 0.0, 0.2), cell_m=0.01)
+    corners = np.array([[0.05, 0.05, 0.0], [0.15, 0.05, 0.0], [0.15, 0.12, 0.0], [0.05, 0.12, 0.0]])
+    arrays = {"contact_tick/sponge_table": np.array([0] * 4 + [1] * 4 + [2] * 4 + [3]),
+              "contact_pos/sponge_table": np.concatenate([corners] * 3 + [np.array([[0.185, 0.015, 0.0]])])}
+    grid, covered = coverage_grid(w, arrays, np.array([True, True, True, True]))
+    assert grid.shape == (20, 20) and grid.max() == 3
+    assert np.count_nonzero(grid == 3) == 70 and grid[18, 1] == 1 and covered == pytest.approx(71 / 400)
+    grid, _ = coverage_grid(w, arrays, np.array([True, False, False, False]))
+    assert grid.max() == 1 and np.count_nonzero(grid) == 70
+
+
+def test_verdicts_from_metrics():
+    assert mujoco_verdict({"wall_hit": False}, 0.3, 0.05) == "misses"
+    assert mujoco_verdict({"wall_hit": True, "knocked_fraction": 0.2, "first_touch_height_m": 0.27}, 0.3, 0.05) \
+        == "hits the top"
+    assert mujoco_verdict({"wall_hit": True, "knocked_fraction": 0.2, "first_touch_height_m": 0.1}, 0.3, 0.05) == "hits"
+    assert mujoco_verdict({"wall_hit": True, "knocked_fraction": 0.6, "first_touch_height_m": 0.1}, 0.3, 0.05) \
+        == "knocks most"
+
+
+@pytest.fixture(scope="module")
+def wall_run():
+    sc = load("wall-demolish")
+    task = TorqueTask()
+    setup = task.setup(sc)
+    arrays = simulate(setup, sc, HEADLESS)
+    return sc, setup, arrays, task.measure(sc, setup, arrays)
+
+
+def test_the_throw_from_the_physics(wall_run):
+    """The brick leaves the open gripper at the lab's y_stop moving towards the wall, hits it, and most of the
+    wall falls; the contact replay's first touch lies on the wall's face."""
+    sc, setup, arrays, m = wall_run
+    assert m["released"] and 1.0 < m["release_speed_m_s"] < 2.5
+    assert abs(m["release_y_m"] - 0.0) < 0.05
+    dof = setup.episode.model.jnt_dofadr[setup.episode.model.joint("brick").id]
+    k = int(np.searchsorted(arrays["time"], m["force_stage_end_s"] - 1e-9))
+    assert arrays["qvel"][k, dof + 1] < -1.0, "moving along -y, towards the wall"
+    assert m["wall_hit"] and m["knocked_fraction"] >= 0.5 and m["arm_wall_contacts"] == 0
+    assert abs(m["first_touch_along_m"]) < 0.25 and 0.0 < m["first_touch_height_m"] <= 0.30 + 1e-3
+    first = np.flatnonzero(arrays["contacts/thrown_wall"])[0]
+    points = arrays["contact_pos/thrown_wall"][arrays["contact_tick/thrown_wall"] == first]
+    assert np.all(np.abs(points[:, 1] - (-0.3 + 0.025)) < 0.01), "on the face towards the launch point"
+    # the replayed phase count is the controller's own
+    arm = setup.controller.controllers["left_arm"]
+    assert arm.released and m["phases_run"] == arm.k + 1
+
+
+def test_contact_positions_are_the_simulations(wall_run):
+    """The replay's contact points of the last tick equal MuJoCo's live contacts of that state."""
+    sc, setup, arrays, m = wall_run
+    model, data = setup.episode.model, setup.episode.data
+    wall = {model.geom(name).id for name, _, _ in wall_bricks(sc.params.walls[0])}
+    brick = model.geom("brick").id
+    mujoco.mj_forward(model, data)
+    live = [c.pos.copy() for c in data.contact[: data.ncon] if {int(c.geom1), int(c.geom2)} & wall
+            and brick in (int(c.geom1), int(c.geom2))]
+    last = len(arrays["time"]) - 1
+    logged = arrays["contact_pos/thrown_wall"][arrays["contact_tick/thrown_wall"] == last]
+    assert len(live) == len(logged)
+    if live:
+        np.testing.assert_allclose(np.array(live), logged, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def wipes():
+    return {name: TorqueTask().run(load(name), HEADLESS).metrics for name in ("table-wipe", "table-wipe-no-omega")}
+
+
+def test_the_sponge_presses_with_the_labs_force(wipes):
+    """The lab pushes 15 N down; the table carries that and the sponge's 0.5 N weight."""
+    m = wipes["table-wipe"]
+    assert 14.5 < m["normal_force_mean_N"] < 17.0
+    assert m["contact_fraction"] > 0.95 and m["coverage_fraction"] > 0.9 and m["sponge_held_at_end"]
+    assert m["phases_run"] == 4 and m["arm_table_contacts"] == 0
+
+
+def test_without_omega_x_the_sponge_tips_more(wipes):
+    """The lab's finding: the friction at the table tips the sponge about x; the −6 ω_x damping holds it."""
+    with_w, without = wipes["table-wipe"]["sponge_tilt_max_deg"], wipes["table-wipe-no-omega"]["sponge_tilt_max_deg"]
+    assert without > 3 * with_w and with_w < 3.0
+
+
+def run_bad(tmp_path, text, pattern, new):
+    changed, n = re.subn(pattern, new, text, count=1, flags=re.MULTILINE)
+    assert n == 1, pattern
+    path = tmp_path / "bad.toml"
+    path.write_text(changed)
+    return subprocess.run([*EXE, str(path), "--no-video", "--out", str(tmp_path / "o")], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("text,pattern,new,key", [
+    (WALL, r"^force_n = \[4.0, -20.0, 0.0\] .*$", "force_n = [4.0, nan, 0.0]", "force.phases[0].force_n[1]"),
+    (WALL, r"^force_n = \[4.0, -20.0, 0.0\] .*$", "force_n = [4.0, -2000.0, 0.0]", "force.phases[0].force_n[1]"),
+    (WALL, r"^stop_y_m = 0.0 .*$", "stop_y_m = -1.2", "force.phases[0].stop_y_m"),
+    (WALL, r"^stop_y_m = 0.0 .*$", "stop_y_m = 0.9", "force.phases[0].stop_y_m"),
+    (WALL, r"^origin_m = \[0.75, -0.3, 0.775\]$", "origin_m = [0.75, -0.78, 0.775]", "walls[0].origin_m"),
+    (WALL, r"^origin_m = \[0.75, -0.3, 0.775\]$", "origin_m = [0.75, -0.3, 0.5]", "walls[0].origin_m"),
+    (WIPE, r"^size_m = \[0.10, 0.07, 0.04\]$", "size_m = [0.12, 0.095, 0.04]", "sponges[0].size_m"),
+    (WIPE, r"^region_m = .*$", "region_m = [0.8, 0.7, 0.1, 0.42]", "wipe.region_m"),
+    (WIPE, r'^object = "sponge"$', 'object = "mop"', "wipe.object"),
+])
+def test_bad_input_is_one_line_naming_the_key(tmp_path, text, pattern, new, key):
+    proc = run_bad(tmp_path, text, pattern, new)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"key '{key}" in lines[0] and "bad.toml" in lines[0], lines[0]
+
+
+def test_the_sweep_table_says_where_mujoco_disagrees(tmp_path):
+    report = runner.execute(load("wall-force-sweep"), tmp_path, video=False)
+    table = (tmp_path / "force_sweep.md").read_text().splitlines()
+    assert len(table) == 2 + 5
+    m = report.metrics
+    for i, line in enumerate(table[2:], start=1):
+        agrees = m[f"row_{i}_agrees_with_lab"]
+        assert ("MuJoCo disagrees" in line) is (agrees is False), line
+        assert ("not stated" in line) is (agrees is None), line
+    assert m["row_1_wall_hit"] is False and m["row_4_knocked_fraction"] >= 0.5
+    rows = (tmp_path / "force_sweep.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 5
+    assert json.loads((tmp_path / "metrics.json").read_text())["rows"] == 5
