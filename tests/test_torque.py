@@ -246,3 +246,13 @@ def test_the_sweep_table_says_where_mujoco_disagrees(tmp_path):
     rows = (tmp_path / "force_sweep.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 5
     assert json.loads((tmp_path / "metrics.json").read_text())["rows"] == 5
+
+
+def test_the_labs_scaled_gravity_without_compensation():
+    """The lab's way: gravity 0.01 m/s² and no τ_g term. The arm still picks and presses (the weights it would
+    have to carry are a thousandth), and the table then carries the lab's 15 N alone."""
+    sc = load("table-wipe", ["physics.gravity_m_s2=0.01", "physics.compensate=false"])
+    setup = TorqueTask().setup(sc)
+    assert setup.episode.model.opt.gravity[2] == pytest.approx(-0.01)
+    m = TorqueTask().run(sc, HEADLESS).metrics
+    assert 14.5 < m["normal_force_mean_N"] < 15.5 and m["coverage_fraction"] > 0.9 and m["sponge_held_at_end"]

@@ -98,9 +98,18 @@ class TorqueArm:
         self._q_hold: Vec | None = None
         self._ref: Vec | None = None
         self._quat_ref: Vec | None = None
+        g = self.gains  # as arrays once, not per tick
+        self._kp_lin, self._kd_lin = np.array(g.kp_n_m), np.array(g.kd_n_s_m)
+        self._kp_rot, self._kd_rot = np.array(g.kp_rot_nm_rad), np.array(g.kd_rot_nm_s_rad)
+        self._forces = [np.array(ph.force_n, dtype=float) for ph in self.phases]
+        self._wrench = np.zeros(6)
+        self._zero = np.zeros(len(self.dofs))
 
     def _bias(self, data: mujoco.MjData) -> Vec:
-        return data.qfrc_bias[self.dofs] if self.compensate else np.zeros(len(self.dofs))
+        return data.qfrc_bias[self.dofs] if self.compensate else self._zero
+
+    def _clip(self, tau: Vec) -> Vec:
+        return np.minimum(np.maximum(tau, self.lo), self.hi)  # the motors' ranges
 
     def _servo(self, data: mujoco.MjData, q_ref: Vec, qd_ref: Vec, qdd_ref: Vec) -> Vec:
         self._qacc[:] = 0.0
@@ -129,7 +138,7 @@ class TorqueArm:
         if self.stage == "servo":
             if data.time + 1e-9 < self.force_s:
                 q, qd, qdd = self.servo_ref.reference(data.time)
-                return np.clip(self._servo(data, q, qd, qdd), self.lo, self.hi)
+                return self._clip(self._servo(data, q, qd, qdd))
             self.stage = "force"
             mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
             self._quat_ref = self._quat.copy()
@@ -148,20 +157,18 @@ class TorqueArm:
                     break
                 self._start_phase(data, p)
             else:
-                return np.clip(self._force(data, p), self.lo, self.hi)
+                return self._clip(self._force(data, p))
         if self.stage == "follow":  # after a release: no phase force, the PD alone, while the fingers open
             assert self.released_s is not None
             if data.time - self.released_s < self.follow_s - 1e-9:
-                return np.clip(self._force(data, data.site_xpos[self.site], push=False), self.lo, self.hi)
+                return self._clip(self._force(data, data.site_xpos[self.site], push=False))
             self.stage = "hold"
             self._q_hold = data.qpos[self.qadr].copy()
-        zero = np.zeros(len(self.dofs))
         assert self._q_hold is not None
-        return np.clip(self._servo(data, self._q_hold, zero, zero), self.lo, self.hi)
+        return self._clip(self._servo(data, self._q_hold, self._zero, self._zero))
 
     def _force(self, data: mujoco.MjData, p: Vec, push: bool = True) -> Vec:
         """The lab's τ = Jᵀ [F; M] with the Cartesian PD, plus bias and joint damping."""
-        g = self.gains
         jp, jr = self._jac[:3], self._jac[3:]
         mujoco.mj_jacSite(self.model, data, jp, jr, self.site)
         j = self._jac[:, self.dofs]
@@ -170,11 +177,12 @@ class TorqueArm:
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
         assert self._ref is not None and self._quat_ref is not None
         rot = twist(p, self._quat, p, self._quat_ref, 1.0)[3:]  # r θ from the hand to its reference orientation
-        phase = self._phase()
-        f = ((np.asarray(phase.force_n) if push else 0.0) + np.asarray(g.kp_n_m) * (self._ref - p)
-             - np.asarray(g.kd_n_s_m) * vel[:3])
-        moment = np.asarray(g.kp_rot_nm_rad) * rot - np.asarray(g.kd_rot_nm_s_rad) * vel[3:]
-        return j.T @ np.concatenate([f, moment]) + self._bias(data) - g.joint_kd * qd
+        w = self._wrench
+        w[:3] = self._kp_lin * (self._ref - p) - self._kd_lin * vel[:3]
+        if push:
+            w[:3] += self._forces[self.k % len(self.phases)]
+        w[3:] = self._kp_rot * rot - self._kd_rot * vel[3:]
+        return j.T @ w + self._bias(data) - self.gains.joint_kd * qd
 
 
 class TorqueGripper:

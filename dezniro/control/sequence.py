@@ -10,6 +10,7 @@ step with ``with_previous = true`` starts together with the step before it, so b
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -70,6 +71,11 @@ class Move:
     s: NDArray[np.float64]
     q: NDArray[np.float64]  # (k, 7)
 
+    def __post_init__(self) -> None:
+        # per segment, made once: the joint slope dq/ds, and the breakpoints as floats for bisect
+        object.__setattr__(self, "_slopes", (self.q[1:] - self.q[:-1]) / (self.s[1:] - self.s[:-1])[:, None])
+        object.__setattr__(self, "_breaks", self.s.tolist())
+
     def at(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Joint position, velocity and acceleration at time t (minimum-jerk in the path parameter)."""
         T = self.t1 - self.t0
@@ -77,11 +83,10 @@ class Move:
         s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
         ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
         dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
-        k = min(int(np.searchsorted(self.s, s, side="right")) - 1, len(self.s) - 2)
-        k = max(k, 0)
-        span = self.s[k + 1] - self.s[k]
-        slope = (self.q[k + 1] - self.q[k]) / span
-        q = self.q[k] + slope * (s - self.s[k])
+        breaks: list[float] = self._breaks  # type: ignore[attr-defined]
+        k = max(min(bisect.bisect_right(breaks, s) - 1, len(breaks) - 2), 0)
+        slope = self._slopes[k]  # type: ignore[attr-defined]
+        q = self.q[k] + slope * (s - breaks[k])
         return q, slope * ds, slope * dds
 
 
@@ -195,13 +200,15 @@ class ArmSequence:
 
     def reference(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The arm's joint reference, velocity and acceleration at time t [rad, rad/s, rad/s²]."""
-        n = len(self.q_home)
-        q, qd, qdd = self.q_home, np.zeros(n), np.zeros(n)
+        current = None  # the last move that has started (moves are in time order); its end holds until the next
         for move in self.timeline.moves:
             if t < move.t0:
                 break
-            q, qd, qdd = move.at(t)
-        return q, qd, qdd
+            current = move
+        if current is None:
+            n = len(self.q_home)
+            return self.q_home, np.zeros(n), np.zeros(n)
+        return current.at(t)
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
         q, qd, qdd = self.reference(data.time)

@@ -138,6 +138,13 @@ def build_world(p: TorqueParams) -> tuple[table.World, mujoco.MjModel]:
     return world, compile_spec(world.spec)
 
 
+def ik_model() -> mujoco.MjModel:
+    """DE NIRO at the table without the objects: what the IK needs (it avoids the table and the other arm;
+    free objects are not in its collision model). A wall's bricks would add 6 degrees of freedom each to
+    every QP mink solves (33 bricks: 1.1 s of IK instead of 0.1 s); the arms' joints are the same."""
+    return compile_spec(table.build(DenirConfig(arms="torque"), ObjectsConfig()).spec)
+
+
 def _check_wall(src: Path, i: int, w: WallConfig) -> None:
     """A wall stands wholly on the table top or wholly beside the table on the floor."""
     key = f"walls[{i}]"
@@ -199,8 +206,9 @@ class TorqueTask:
         if last is None or last.xyz_m is None or last.rpy is None:
             raise ScenarioError(f"{src}: key 'steps': the force stage starts from the last step's pose; "
                                 "give at least one step with xyz_m and rpy")
-        ik = ArmIk(model)
-        q0 = arm_qpos(model, model.qpos0)
+        robot = ik_model()
+        ik = ArmIk(robot)
+        q0 = arm_qpos(robot, robot.qpos0)
         y = last.xyz_m[1]
         for i, ph in enumerate(p.force.phases):  # each stop must lie ahead of the hand, and within reach
             if ph.stop_y_m is None:
@@ -246,7 +254,8 @@ class TorqueTask:
         side = p.force.arm
         world, model = build_world(p)
         q_start = arm_qpos(model, model.qpos0)
-        timelines, t_end, _ = plan_sequence(model, q_start.copy(), p.steps)
+        robot = ik_model()
+        timelines, t_end, _ = plan_sequence(robot, arm_qpos(robot, robot.qpos0), p.steps)
         force_s = t_end + p.force_delay_s
         arm = TorqueArm(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy(), force_s,
                         p.force.phases, p.force.cycles, p.force.gains, p.physics.compensate, p.force.follow_s)
@@ -426,7 +435,9 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
 
     A tick's patch is the convex hull of its sponge–table contact points (the polygon MuJoCo's box–box
     contacts outline); a cell is under it when its centre is inside. With fewer than three points (an edge
-    or corner down), the cells holding the points count."""
+    or corner down), the cells holding the points count. Ticks with four points in convex position (the
+    sponge flat on the table: nearly all of them) are tested all at once with half-planes; the others one by
+    one with scipy's convex hull."""
     from matplotlib.path import Path as Polygon
     from scipy.spatial import ConvexHull, QhullError
 
@@ -439,22 +450,38 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
     ticks, points = arrays["contact_tick/sponge_table"], arrays["contact_pos/sponge_table"][:, :2]
     keep = during[ticks]
     ticks, points = ticks[keep], points[keep]
-    if ticks.size:
-        bounds = np.flatnonzero(np.diff(ticks)) + 1
-        for group in np.split(points, bounds):
-            inside = np.zeros(len(centres), dtype=bool)
-            try:
-                hull = ConvexHull(group) if len(group) >= 3 else None
-            except QhullError:  # collinear points: an edge down
-                hull = None
-            if hull is not None:
-                inside = Polygon(group[hull.vertices]).contains_points(centres)
-            else:
-                ix = np.floor((group[:, 0] - x0) / (x1 - x0) * nx).astype(int)
-                iy = np.floor((group[:, 1] - y0) / (y1 - y0) * ny).astype(int)
-                ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-                inside[ix[ok] * ny + iy[ok]] = True
-            counts += inside
+    _, first, size = np.unique(ticks, return_index=True, return_counts=True)
+    quad = np.zeros(len(first), dtype=bool)
+    if np.any(size == 4):
+        k = np.flatnonzero(size == 4)
+        corners = points[first[k][:, None] + np.arange(4)]  # (q, 4, 2)
+        rel = corners - corners.mean(axis=1, keepdims=True)
+        order = np.argsort(np.arctan2(rel[..., 1], rel[..., 0]), axis=1)  # anticlockwise about the centroid
+        corners = np.take_along_axis(corners, order[..., None], axis=1)
+        edges = np.roll(corners, -1, axis=1) - corners
+        turn = edges[..., 0] * np.roll(edges, -1, axis=1)[..., 1] - edges[..., 1] * np.roll(edges, -1, axis=1)[..., 0]
+        convex = np.all(turn > 0.0, axis=1)
+        quad[k[convex]] = True
+        corners, edges = corners[convex], edges[convex]
+        for chunk in range(0, len(corners), 512):  # (chunk, 4 edges, cells) half-plane tests
+            c, e = corners[chunk:chunk + 512, :, None, :], edges[chunk:chunk + 512, :, None, :]
+            side = e[..., 0] * (centres[None, None, :, 1] - c[..., 1]) - e[..., 1] * (centres[None, None, :, 0] - c[..., 0])
+            counts += np.all(side >= 0.0, axis=1).sum(axis=0)
+    for start, n in zip(first[~quad], size[~quad]):
+        group = points[start:start + n]
+        inside = np.zeros(len(centres), dtype=bool)
+        try:
+            hull = ConvexHull(group) if len(group) >= 3 else None
+        except QhullError:  # collinear points: an edge down
+            hull = None
+        if hull is not None:
+            inside = Polygon(group[hull.vertices]).contains_points(centres)
+        else:
+            ix = np.floor((group[:, 0] - x0) / (x1 - x0) * nx).astype(int)
+            iy = np.floor((group[:, 1] - y0) / (y1 - y0) * ny).astype(int)
+            ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+            inside[ix[ok] * ny + iy[ok]] = True
+        counts += inside
     grid = counts.reshape(nx, ny)
     return grid, float(np.mean(grid > 0))
 
