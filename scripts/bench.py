@@ -351,7 +351,8 @@ def main() -> int:
     print("|---|---|---|---|---|---|")
     for r in results["wall_sizes"].values():
         print(f"| {r['bricks']} bricks | {r['ours_s_per_sim_s']:.3f} | {r['raw_mj_step_s_per_sim_s']:.3f} | "
-              f"{r['raw_no_sleep_s_per_sim_s']:.3f} | {r['realtime_factor']:.1f}x | {r['knocked_fraction'] * 100:.0f} % |")
+              f"{r['raw_no_sleep_s_per_sim_s']:.3f} | {r['realtime_factor']:.1f}x | "
+              f"{r['knocked_fraction'] * 100:.0f} % |")
     print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] |")
     print("|---|---|---|")
     for name, r in results["planning"].items():

@@ -102,7 +102,8 @@ def test_the_wall_stands_still_for_two_seconds(sleep):
     mujoco.mj_forward(model, data)
     bodies = [model.body(name).id for name, _, _ in wall_bricks(wall)]
     assert len(bodies) == 33
-    acts = [model.actuator(f"{side}/{j}").id for side in ("left", "right") for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+    joints = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
+    acts = [model.actuator(f"{side}/{j}").id for side in ("left", "right") for j in joints]
     dofs = [d for side in ("left", "right") for d in joint_dof_indices(model, side)]
 
     def step(n):

@@ -107,7 +107,9 @@ class TrajectoryLogger:
         body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
         ncon = np.zeros(n, dtype=np.int32)
         watched: dict[str, NDArray[Any]] = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
-        normal: dict[str, NDArray[Any]] = {name: np.zeros(n) for name in self.watch_contacts} if self.contact_forces else {}
+        normal: dict[str, NDArray[Any]] = {}
+        if self.contact_forces:
+            normal = {name: np.zeros(n) for name in self.watch_contacts}
         qfrc_actuator = np.zeros((n, model.nv)) if self.actuator_forces else None
         force6 = np.zeros(6)
         member = {}

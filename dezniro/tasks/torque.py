@@ -201,7 +201,7 @@ class TorqueTask:
         if p.wipe is not None and p.wipe.object not in {s.name for s in p.sponges}:
             raise ScenarioError(f"{src}: key 'wipe.object': no sponge named '{p.wipe.object}'")
         world, _ = self._world(scenario)
-        model = compile_checked(world.spec, scenario, p.control_dt_s)
+        compile_checked(world.spec, scenario, p.control_dt_s)
         last = next((s for s in reversed(p.steps) if s.xyz_m is not None), None)
         if last is None or last.xyz_m is None or last.rpy is None:
             raise ScenarioError(f"{src}: key 'steps': the force stage starts from the last step's pose; "
@@ -358,7 +358,8 @@ class TorqueTask:
                 t = arrays["time"]
                 strokes = (t >= float(m["force_stage_s"]) - 1e-9) & (t <= float(m["force_stage_end_s"]) + 1e-9)  # type: ignore[arg-type]
                 grid, _ = coverage_grid(p.wipe, arrays, strokes)
-                files.append(plots.plot_coverage((grid * p.control_dt_s).astype(np.float64), p.wipe.region_m, p.wipe.cell_m, ctx.out_dir))
+                seconds = (grid * p.control_dt_s).astype(np.float64)
+                files.append(plots.plot_coverage(seconds, p.wipe.region_m, p.wipe.cell_m, ctx.out_dir))
         return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary="; ".join(parts),
                           sim_time_s=p.duration_s)
 
@@ -465,7 +466,8 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
         corners, edges = corners[convex], edges[convex]
         for chunk in range(0, len(corners), 512):  # (chunk, 4 edges, cells) half-plane tests
             c, e = corners[chunk:chunk + 512, :, None, :], edges[chunk:chunk + 512, :, None, :]
-            side = e[..., 0] * (centres[None, None, :, 1] - c[..., 1]) - e[..., 1] * (centres[None, None, :, 0] - c[..., 0])
+            px, py = centres[None, None, :, 0], centres[None, None, :, 1]
+            side = e[..., 0] * (py - c[..., 1]) - e[..., 1] * (px - c[..., 0])
             counts += np.all(side >= 0.0, axis=1).sum(axis=0)
     for start, n in zip(first[~quad], size[~quad]):
         group = points[start:start + n]
