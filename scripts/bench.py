@@ -240,7 +240,8 @@ def bench_planning() -> dict[str, dict[str, float]]:
 
 
 def bench_robustness(name: str = "brick-pass", seeds: int = 20) -> dict[str, Any]:
-    """Success rate over seeds 1..N, each perturbing the brick's start pose (±1 cm, ±5° yaw)."""
+    """Success rate over seeds 1..N, each perturbing the brick's start pose within the file's bounds
+    (brick-pass: ±1 cm, ±5° yaw; wall-demolish: ±5 mm, ±3°)."""
     failures = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(1, seeds + 1):
@@ -308,6 +309,7 @@ def main() -> int:
         "realtime": bench_realtime(),
         "wall_sizes": bench_wall_sizes(),
         "robustness_brick_pass": bench_robustness(),
+        "robustness_wall_demolish": bench_robustness("wall-demolish", 10),
         "planning": bench_planning(),
         "video_arm_pid": bench_video(),
         "video_brick_pass": bench_video("brick-pass"),
@@ -340,6 +342,8 @@ def main() -> int:
     print(f"| video, brick-pass, {v2['settings']} (ms/frame) | {v2['recorder_ms_per_frame']:.1f} | bare render "
           f"{v2['bare_ms_per_frame']:.1f} | {v2['ratio']:.2f}x | |")
     print(f"| brick-pass robustness (perturbed start) | {rb['succeeded']} / {rb['seeds']} seeds | | | ≥ 19 / 20 |")
+    rw = results["robustness_wall_demolish"]
+    print(f"| wall-demolish robustness (perturbed start) | {rw['succeeded']} / {rw['seeds']} seeds | | | |")
     for name, r in results["realtime"].items():
         target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x", "wall-demolish": "≥ 10x",
                   "table-wipe": "≥ 20x", "table-wipe-no-omega": "≥ 20x"}.get(
