@@ -257,3 +257,33 @@ def test_the_labs_scaled_gravity_without_compensation():
     assert setup.episode.model.opt.gravity[2] == pytest.approx(-0.01)
     m = TorqueTask().run(sc, HEADLESS).metrics
     assert 14.5 < m["normal_force_mean_N"] < 15.5 and m["coverage_fraction"] > 0.9 and m["sponge_held_at_end"]
+
+
+def damping_eigenvalue(model, data, kd_rot_x):
+    """The largest eigenvalue of M⁻¹ D times the control period, D = Jᵀ K_d J the joint damping the force
+    law's velocity terms make (the wipe's gains): above 2, a damping law held over one period overshoots
+    and grows."""
+    dofs = joint_dof_indices(model, "left")
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jp, jr, model.site("left/tcp").id)
+    j = np.vstack([jp, jr])[:, dofs]
+    kd = np.diag([20.0, 4.0, 20.0, kd_rot_x, 2.0, 2.0])
+    d = j.T @ kd @ j + 0.5 * np.eye(len(dofs))
+    return float(np.linalg.eigvals(np.linalg.solve(full[np.ix_(dofs, dofs)], d)).real.max() * 0.002)
+
+
+def test_the_labs_omega_damping_is_unstable_at_500_hz_and_ours_is_not():
+    """Why table-wipe uses 30 N·m·s/rad about x where the lab's law says 120: at the wiping pose, 120 puts
+    the discrete damping's eigenvalue above 2 (table-wipe-lab-damping shows the motors chattering)."""
+    sc = load("table-wipe")
+    setup = TorqueTask().setup(sc)
+    ep = setup.episode
+    ep.reset(0)
+    setup.controller.reset(ep.model, ep.data)
+    ep.run_ticks(setup.controller, int(7.0 / 0.002))  # mid-stroke
+    assert setup.controller.controllers["left_arm"].stage == "force"
+    assert damping_eigenvalue(ep.model, ep.data, 120.0) > 2.0 > 1.0 > damping_eigenvalue(ep.model, ep.data, 30.0)
+    lab = TorqueTask().run(load("table-wipe-lab-damping"), HEADLESS).metrics
+    assert lab["saturated_fraction"] > 0.2 and lab["sponge_tilt_max_deg"] > 20.0
