@@ -345,9 +345,8 @@ def main() -> int:
     rw = results["robustness_wall_demolish"]
     print(f"| wall-demolish robustness (perturbed start) | {rw['succeeded']} / {rw['seeds']} seeds | | | |")
     for name, r in results["realtime"].items():
-        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x", "wall-demolish": "≥ 10x",
-                  "table-wipe": "≥ 20x", "table-wipe-no-omega": "≥ 20x"}.get(
-            name, "≥ 30x" if name.startswith("velocity") else "≥ 200x")
+        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x", "wall-demolish": "≥ 10x"}.get(
+            name, "≥ 30x" if name.startswith("velocity") else "≥ 20x" if name.startswith("table-wipe") else "≥ 200x")
         print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
               f"{r['realtime_factor']:.0f}x | {target} |")
     print("\n| wall-demolish, wall of | ours [s per sim s] | raw mj_step, sleeping [s per sim s] | raw, no sleeping "

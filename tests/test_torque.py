@@ -287,3 +287,13 @@ def test_the_labs_omega_damping_is_unstable_at_500_hz_and_ours_is_not():
     assert damping_eigenvalue(ep.model, ep.data, 120.0) > 2.0 > 1.0 > damping_eigenvalue(ep.model, ep.data, 30.0)
     lab = TorqueTask().run(load("table-wipe-lab-damping"), HEADLESS).metrics
     assert lab["saturated_fraction"] > 0.2 and lab["sponge_tilt_max_deg"] > 20.0
+
+
+def test_the_logged_contact_count_is_the_simulations_even_asleep(wall_run):
+    """``ncon`` is MuJoCo's own count at each tick: the settling wall's ~200 brick–brick contacts, then almost
+    none once it sleeps (the solver skips them), then the impact wakes it."""
+    sc, setup, arrays, m = wall_run
+    t, ncon = arrays["time"], arrays["ncon"]
+    assert ncon[np.searchsorted(t, 0.05)] > 100
+    assert ncon[np.searchsorted(t, 5.0)] < 20
+    assert ncon[np.searchsorted(t, m["force_stage_end_s"] + 0.3)] > 50

@@ -1,10 +1,12 @@
 """The trajectory logger: the observer that records every control tick (the video recorder is in video.py).
 
 Per tick it copies MuJoCo's state vector (time, qpos, qvel, act, the solver's warm start, ctrl, mocap
-poses) with one ``mj_getState`` call, the cheapest complete record there is. World poses of sites and bodies and the
-contact count are position-dependent, so ``arrays()`` recomputes them after the run, once, by setting each
-logged state on a scratch ``MjData`` and calling ``mj_kinematics`` and ``mj_collision``: the same computation
-the loop's ``mj_step1`` made at that tick, bit for bit, without its cost inside the loop. Asked for actuator
+poses) with one ``mj_getState`` call, the cheapest complete record there is, and the contact count MuJoCo had.
+World poses of sites and bodies and the watched contacts are position-dependent, so ``arrays()`` recomputes
+them after the run, once, by setting each logged state on a scratch ``MjData`` and calling ``mj_kinematics``
+and ``mj_collision``: the same computation the loop's ``mj_step1`` made at that tick, bit for bit, without its
+cost inside the loop. (With MuJoCo's sleeping on, the replay, which does not know what slept, also finds the
+contacts among sleeping bodies; a watched pair with an awake member is the same either way.) Asked for actuator
 forces it also runs ``mj_fwdVelocity`` and ``mj_fwdActuation``; asked for contact forces, the whole
 ``mj_forward`` (the logged warm start makes the solver give the step's own forces) and ``mj_contactForce``.
 Asked for the contact positions of a watched pair, it keeps each of its contacts' tick and world position.
@@ -66,11 +68,13 @@ class TrajectoryLogger:
         self._body_ids = [resolve(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in self.body_names]
         self.states = np.zeros((n_ticks, mujoco.mj_stateSize(model, STATE_SPEC)))
         self._rows = list(self.states)  # row views made once, not per tick
+        self._ncon = np.zeros(n_ticks, dtype=np.int32)  # the simulation's own contact count, read live
         self.n = 0
         self._derived: dict[str, NDArray[Any]] | None = None
 
     def __call__(self, data: mujoco.MjData) -> None:
         mujoco.mj_getState(self._model, data, self._rows[self.n], STATE_SPEC)
+        self._ncon[self.n] = data.ncon
         self.n += 1
 
     def field(self, name: str) -> NDArray[np.float64]:
@@ -105,7 +109,6 @@ class TrajectoryLogger:
         site_mat = np.zeros((n, model.nsite, 9)) if want_sites else None
         body_pos = np.zeros((n, model.nbody, 3)) if want_bodies else None
         body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
-        ncon = np.zeros(n, dtype=np.int32)
         watched: dict[str, NDArray[Any]] = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
         normal: dict[str, NDArray[Any]] = {}
         if self.contact_forces:
@@ -153,7 +156,6 @@ class TrajectoryLogger:
                 body_pos[i] = bx  # type: ignore[index]
                 body_quat[i] = bq  # type: ignore[index]
             nc = scratch.ncon
-            ncon[i] = nc
             if watch and nc:  # the contacts' geoms, classified into the watched pairs after the loop, at once
                 touching.append(i)
                 geom1.append(scratch.contact.geom1.copy())
@@ -185,7 +187,8 @@ class TrajectoryLogger:
         body_pos = body_pos[:, self._body_ids] if body_pos is not None else empty3
         body_quat = body_quat[:, self._body_ids] if body_quat is not None else empty4
         self._derived = {"site_pos": site_pos, "site_mat": site_mat, "body_pos": body_pos,
-                         "body_quat": body_quat, "ncon": ncon, **{f"contacts/{k}": v for k, v in watched.items()},
+                         "body_quat": body_quat, "ncon": self._ncon[:n].copy(),
+                         **{f"contacts/{k}": v for k, v in watched.items()},
                          **{f"contact_force/{k}": v for k, v in normal.items()}, **located}
         if qfrc_actuator is not None:
             self._derived["qfrc_actuator"] = qfrc_actuator
