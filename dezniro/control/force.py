@@ -26,10 +26,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, Timeline
+from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, GripperSequence, Timeline
 from dezniro.kinematics.twist import twist
 from dezniro.robots.actuators import POSITION_KP, POSITION_KV
-from dezniro.robots.denir import ARM_JOINTS, FINGERS, joint_dof_indices, joint_qpos_indices
+from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
 
 Vec = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -186,18 +186,17 @@ class TorqueArm:
 
 
 class TorqueGripper:
-    """A gripper that plays its step timeline, then opens when its arm's force phase releases."""
+    """A gripper that plays its step timeline (``GripperSequence``), then opens when its arm's force phase
+    releases."""
 
     def __init__(self, timeline: Timeline, arm: TorqueArm) -> None:
-        self.timeline, self.arm = timeline, arm
+        self.sequence, self.arm = GripperSequence(timeline), arm
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self._out = np.zeros(len(FINGERS))
+        self.sequence.reset(model, data)
 
     def __call__(self, data: mujoco.MjData) -> Vec:
-        target = FINGER_OPEN_M
-        for t_cmd, value in self.timeline.gripper:
-            if t_cmd <= data.time + 1e-9:
-                target = value
-        self._out[:] = FINGER_OPEN_M if self.arm.released else target
-        return self._out
+        out = self.sequence(data)
+        if self.arm.released:
+            out[:] = FINGER_OPEN_M
+        return out

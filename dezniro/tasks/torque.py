@@ -326,7 +326,9 @@ class TorqueTask:
         fingers = [model.actuator(f"{side}/{f}").id for f in ("finger_left", "finger_right")]
         grip = arrays["ctrl"][:, fingers[0]]
         after = t >= force_s - 1e-9  # from the force stage's start to the run's end
-        opened = np.flatnonzero(after & (grip >= FINGER_OPEN_M - 1e-12))
+        is_open = grip >= FINGER_OPEN_M - 1e-12
+        was_closed = np.concatenate([[False], ~is_open[:-1]])
+        opened = np.flatnonzero(after & is_open & was_closed)  # the gripper opening round what it held
         release_k = int(opened[0]) if opened.size else None
         m["phases_run"], force_end_s = force_phases(arrays, p, side, force_s)
         m["force_stage_end_s"] = round(force_end_s, 9)
