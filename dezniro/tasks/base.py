@@ -16,6 +16,7 @@ import mujoco
 from numpy.typing import NDArray
 
 from dezniro.errors import ModelError, ScenarioError
+from dezniro.kinematics.ik import UnreachablePose
 from dezniro.names import compile_spec
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode, substeps
@@ -110,6 +111,26 @@ def unreachable(err: Exception) -> TaskResult:
     """The result of a run stopped before anything moved: a pose the arm cannot take is reported with its
     residuals, never driven towards."""
     return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
+
+
+@dataclass
+class Measured:
+    """A simulated run and its metrics, from which a task's ``run`` makes its ``TaskResult``."""
+
+    setup: Setup
+    arrays: Arrays
+    metrics: Metrics
+
+
+def simulate_and_measure(task: SimulatedTask[P], scenario: Scenario[P], ctx: RunContext) -> Measured | TaskResult:
+    """Set up, run and measure one scenario. A step the arm cannot reach stops it before anything moves: the
+    ``unreachable`` result (with the residuals) comes back instead."""
+    try:
+        setup = task.setup(scenario)
+    except UnreachablePose as err:
+        return unreachable(err)
+    arrays = simulate(setup, scenario, ctx)
+    return Measured(setup, arrays, task.measure(scenario, setup, arrays))
 
 
 def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: float) -> mujoco.MjModel:

@@ -18,7 +18,6 @@ import numpy as np
 from dezniro.control.groups import GroupedController
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError
-from dezniro.kinematics.ik import UnreachablePose
 from dezniro.metrics import manipulation
 from dezniro.names import compile_spec, names, resolve
 from dezniro.robots.actuators import ArmActuation
@@ -37,8 +36,7 @@ from dezniro.tasks.base import (
     SimulationParams,
     TaskResult,
     compile_checked,
-    simulate,
-    unreachable,
+    simulate_and_measure,
 )
 
 ArmController = Literal["sequence", "hold"]
@@ -211,12 +209,10 @@ class ManipulateTask:
 
     def run(self, scenario: Scenario[ManipulateParams], ctx: RunContext) -> TaskResult:
         p = scenario.params
-        try:
-            setup = self.setup(scenario)
-        except UnreachablePose as err:
-            return unreachable(err)
-        arrays = simulate(setup, scenario, ctx)
-        metrics = self.measure(scenario, setup, arrays)
+        done = simulate_and_measure(self, scenario, ctx)
+        if isinstance(done, TaskResult):
+            return done  # unreachable: nothing moved
+        setup, arrays, metrics = done.setup, done.arrays, done.metrics
         summary = (f"{p.goal.object} ends {float(metrics['brick_target_error_m']) * 100:.1f} cm from {p.goal.target}, "  # type: ignore[arg-type]
                    f"tilted {float(metrics['brick_tilt_deg']):.1f}°; lifts {metrics['lifts']}, "  # type: ignore[arg-type]
                    f"landings {metrics['landings']}; arm contacts {metrics['arm_arm_contacts']} arm-arm, "

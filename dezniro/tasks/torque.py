@@ -51,8 +51,7 @@ from dezniro.tasks.base import (
     SimulationParams,
     TaskResult,
     compile_checked,
-    simulate,
-    unreachable,
+    simulate_and_measure,
 )
 
 Side = Literal["left", "right"]
@@ -341,12 +340,10 @@ class TorqueTask:
 
     def run(self, scenario: Scenario[TorqueParams], ctx: RunContext) -> TaskResult:
         p = scenario.params
-        try:
-            setup = self.setup(scenario)
-        except UnreachablePose as err:
-            return unreachable(err)
-        arrays = simulate(setup, scenario, ctx)
-        m = self.measure(scenario, setup, arrays)
+        done = simulate_and_measure(self, scenario, ctx)
+        if isinstance(done, TaskResult):
+            return done  # unreachable: nothing moved
+        setup, arrays, m = done.setup, done.arrays, done.metrics
         files: list[str] = []
         parts = [f"{m['saturated_ticks']} saturated ticks"]
         if p.throw is not None:

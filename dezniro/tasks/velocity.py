@@ -26,7 +26,7 @@ from dezniro.control.sequence import FINGER_CLOSED_M, FINGER_OPEN_M, GripperSequ
 from dezniro.control.velocity import CommandStream, ElbowAway, MinkVelocity, Posture, StopAt, TwistPinv
 from dezniro.errors import ScenarioError
 from dezniro.kinematics.euler import rotation_from_rpy
-from dezniro.kinematics.ik import ArmIk, UnreachablePose
+from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics import manipulation
 from dezniro.names import compile_spec
 from dezniro.robots.denir import DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
@@ -44,8 +44,7 @@ from dezniro.tasks.base import (
     SimulationParams,
     TaskResult,
     compile_checked,
-    simulate,
-    unreachable,
+    simulate_and_measure,
 )
 
 Vec3 = tuple[float, float, float]
@@ -327,12 +326,10 @@ class VelocityTask:
 
     def run(self, scenario: Scenario[VelocityParams], ctx: RunContext) -> TaskResult:
         p = scenario.params
-        try:
-            setup = self.setup(scenario)
-        except UnreachablePose as err:
-            return unreachable(err)
-        arrays = simulate(setup, scenario, ctx)
-        m = self.measure(scenario, setup, arrays)
+        done = simulate_and_measure(self, scenario, ctx)
+        if isinstance(done, TaskResult):
+            return done  # unreachable: nothing moved
+        setup, arrays, m = done.setup, done.arrays, done.metrics
         files = plots.plot_tracking(arrays, p.arm, ctx.out_dir) if ctx.out_dir is not None else []
         summary = (f"hand tracks the reference within {float(m['position_error_max_m']) * 1000:.1f} mm "  # type: ignore[arg-type]
                    f"(RMS {float(m['position_error_rms_m']) * 1000:.2f} mm) and "  # type: ignore[arg-type]
