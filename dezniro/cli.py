@@ -82,8 +82,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:  # after argparse, so --help stays instant; MuJoCo reads MUJOCO_GL when it is imported
         from dezniro import runner, tasks
         from dezniro import scenario as scenario_mod
-    except (ImportError, RuntimeError) as err:
-        print(f"run-scenario: error: cannot load MuJoCo: {err}", file=sys.stderr)
+    except Exception as err:  # a GL backend that cannot load fails in PyOpenGL or MuJoCo, in several ways
+        from dezniro import gl
+
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        missing = gl.missing_library()
+        if missing is None and not isinstance(err, (ImportError, RuntimeError)):
+            raise  # not the GL backend: a defect of ours, shown as one
+        why = missing or f"{type(err).__name__}: {err}"
+        print(f"run-scenario: error: cannot load MuJoCo with MUJOCO_GL={backend}: {why}", file=sys.stderr)
         return 2
 
     if args.list:

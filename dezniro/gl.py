@@ -28,3 +28,16 @@ def configure() -> None:
         backend = choose_backend()
         if backend is not None:
             os.environ["MUJOCO_GL"] = backend
+
+
+def missing_library() -> str | None:
+    """What is missing for the chosen ``MUJOCO_GL`` backend to load, if a library is (None otherwise).
+
+    Without libOSMesa, ``import mujoco`` with ``MUJOCO_GL=osmesa`` fails inside PyOpenGL with an
+    AttributeError rather than an ImportError, so the caller needs to say what is missing itself."""
+    backend = os.environ.get("MUJOCO_GL")
+    if backend == "osmesa" and not ctypes.util.find_library("OSMesa"):
+        return "libOSMesa is not installed (Debian: apt-get install libosmesa6), or unset MUJOCO_GL to use EGL"
+    if backend == "egl" and not ctypes.util.find_library("EGL"):
+        return "libEGL is not installed (Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
+    return None

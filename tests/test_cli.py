@@ -143,15 +143,26 @@ def test_ctrl_c_leaves_no_half_written_video(tmp_path):
     assert metrics["interrupted"] is True and metrics["success"] is False
 
 
-def test_missing_renderer_is_one_clear_line(tmp_path):
+@pytest.mark.parametrize("pyopengl_platform", [None, "egl"])
+def test_missing_renderer_is_one_clear_line(tmp_path, pyopengl_platform):
+    """MUJOCO_GL=osmesa without libOSMesa. From a plain shell (no PYOPENGL_PLATFORM) importing MuJoCo fails
+    inside PyOpenGL: one line naming the backend and the package. With PYOPENGL_PLATFORM=egl inherited (a
+    process that loaded MuJoCo's EGL first), MuJoCo loads without a renderer and the run stops at the video
+    with the render error, which says --no-video would do."""
     import ctypes.util
 
     if ctypes.util.find_library("OSMesa"):
         pytest.skip("OSMesa is installed here, so rendering with it would succeed")
-    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
+    env["MUJOCO_GL"] = "osmesa"
+    if pyopengl_platform:
+        env["PYOPENGL_PLATFORM"] = pyopengl_platform
     proc = subprocess.run([*EXE, "arm-pid", "--out", str(tmp_path / "o")], capture_output=True, text=True,
                           env=env, timeout=120)
-    assert_one_line_error(proc, "MUJOCO_GL=osmesa", "--no-video")
+    if pyopengl_platform:
+        assert_one_line_error(proc, "MUJOCO_GL=osmesa", "--no-video")
+    else:
+        assert_one_line_error(proc, "cannot load MuJoCo with MUJOCO_GL=osmesa", "libosmesa6")
     assert not (tmp_path / "o" / "video.mp4").exists()
 
 
