@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 # Debian libraries MuJoCo's off-screen EGL renderer needs (Mesa's software EGL works without a GPU).
 DEBIAN_GL := libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libopengl0 libgbm1
 
-.PHONY: all demo test test-fast bench system-deps venv clean
+.PHONY: all demo test test-fast bench system-deps browser venv clean
 
 all: test
 
@@ -20,6 +20,19 @@ system-deps:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_GL) >/dev/null; \
 	else \
 	  echo "system-deps: missing EGL/OpenGL; run as root: apt-get install $(DEBIAN_GL)" >&2; exit 1; \
+	fi
+
+# Optional, for the tests that open a report as a person would: Debian's chromium, headless. Those tests skip
+# with the reason when it cannot be installed; nothing else needs it.
+browser:
+	@if command -v chromium >/dev/null || command -v chromium-browser >/dev/null; then \
+	  echo "browser: chromium found"; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "browser: installing chromium (optional: the browser tests skip without it)"; \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } \
+	    || echo "browser: chromium could not be installed; the browser tests will be skipped" >&2; \
+	else \
+	  echo "browser: no chromium and not root; the browser tests will be skipped (apt-get install chromium)" >&2; \
 	fi
 
 $(STAMP): requirements.lock pyproject.toml
@@ -38,12 +51,12 @@ demo: $(STAMP)
 	@echo "video: runs/demo/video.mp4"
 
 # Every test, slow ones included (CI runs exactly this). pytest exit code 5 means no test ran: a failure here.
-test: $(STAMP)
+test: $(STAMP) browser
 	@$(BIN)/python -m pytest; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 # Everything but the tests marked slow.
-test-fast: $(STAMP)
+test-fast: $(STAMP) browser
 	$(BIN)/python -m pytest -m "not slow"
 
 # OMPL is an optional benchmark dependency: if it cannot be installed, its rows are skipped.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import fcntl
+import importlib.metadata
 import os
 import platform
 import time
@@ -15,11 +16,15 @@ from typing import IO, Any
 import mujoco
 import numpy as np
 
+from dezniro import __version__
 from dezniro.errors import OutputError, SimulationDiverged
 from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
+from dezniro.report import write_index, write_report
+from dezniro.report.page import SCENARIO_COPY
 from dezniro.scenario import Scenario
+from dezniro.sim.episode import Observer
 from dezniro.tasks import task_of
-from dezniro.tasks.base import Metrics, RunContext
+from dezniro.tasks.base import Metrics, RunContext, TaskResult
 
 EXIT_SUCCESS = 0
 EXIT_TASK_FAILED = 1
@@ -135,50 +140,98 @@ def execute(
     video: bool = True,
     progress: Callable[[float], None] | None = None,
     jobs: int = 0,
+    live: Observer | None = None,
 ) -> Report:
-    """Run ``scenario`` and write its outputs into ``out_dir`` (which must exist).
+    """Run ``scenario`` and write its outputs into ``out_dir`` (which must exist): metrics.json, run.json,
+    the scenario file as run, the trajectory and model, then report.html, and the index of the folder of runs.
 
-    A diverged simulation and Ctrl-C are recorded in metrics.json as failures (exit codes 1 and 130);
-    nothing already written is left half-written.
+    A diverged simulation and Ctrl-C are recorded as failures (exit codes 1 and 130), with their report;
+    nothing already written is left half-written. ``live`` watches the run as it happens (a viewer).
     """
     task = task_of(scenario)
     header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.seed, "task": task.name}
     start = time.perf_counter()
-    ctx = RunContext(out_dir=out_dir, video=video, progress=progress, jobs=jobs)
+    ctx = RunContext(out_dir=out_dir, video=video, progress=progress, jobs=jobs, live=live)
+    result: TaskResult | None = None
     try:
         result = task.run(scenario, ctx)
     except SimulationDiverged as err:
         metrics: Metrics = {**header, "success": False, "reason": str(err), "diverged": True}
-        write_json_atomic(out_dir / "metrics.json", metrics)
-        return Report(metrics, EXIT_TASK_FAILED, time.perf_counter() - start, out_dir)
+        exit_code = EXIT_TASK_FAILED
     except KeyboardInterrupt:
         metrics = {**header, "success": False, "reason": "interrupted by the user (Ctrl-C)", "interrupted": True}
-        write_json_atomic(out_dir / "metrics.json", metrics)
-        return Report(metrics, EXIT_INTERRUPTED, time.perf_counter() - start, out_dir)
+        exit_code = EXIT_INTERRUPTED
     wall_s = time.perf_counter() - start
-    success, reason = judge(scenario, result.metrics)
-    if reason is not None and result.hint:
-        reason = f"{reason} ({result.hint})"
-    metrics = {**header, **result.metrics, "success": success}
-    if reason is not None:
-        metrics["reason"] = reason
-    write_json_atomic(out_dir / "metrics.json", metrics)
-    if result.arrays:
-        write_npz_atomic(out_dir / "trajectory.npz", result.arrays)
-    if result.spec is not None:
-        write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
-        write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
-    sim_s = result.sim_time_s
+    if result is not None:
+        success, reason = judge(scenario, result.metrics)
+        if reason is not None and result.hint:
+            reason = f"{reason} ({result.hint})"
+        metrics = {**header, **result.metrics, "success": success}
+        if reason is not None:
+            metrics["reason"] = reason
+        exit_code = EXIT_SUCCESS if success else EXIT_TASK_FAILED
+    try:
+        write_json_atomic(out_dir / "metrics.json", metrics)
+        if result is not None and result.arrays:
+            write_npz_atomic(out_dir / "trajectory.npz", result.arrays)
+        if result is not None and result.spec is not None:
+            write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
+            write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
+        write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video)
+        write_report(out_dir)
+        write_index(out_dir.parent)
+    except OSError as err:
+        raise OutputError(f"cannot write the run's results into {out_dir}: {err}") from err
+    return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None)
+
+
+def criteria_record(scenario: Scenario, metrics: Metrics) -> list[dict[str, Any]]:
+    """Each success criterion as judged: its bounds, why, the measured value and whether it held."""
+    return [{"metric": c.metric, "min": c.min, "max": c.max, "equals": c.equals, "why": c.why,
+             "value": metrics.get(c.metric), "held": c.failure(metrics.get(c.metric)) is None}
+            for c in scenario.common.success]
+
+
+def versions() -> dict[str, str]:
+    """The versions a run depends on, for its record."""
+    out = {"dezniro": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
+           "python": platform.python_version(), "platform": platform.platform()}
+    for name in ("scipy", "dm_control", "mink", "imageio"):
+        try:
+            out[name] = importlib.metadata.version(name.replace("_", "-"))
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def write_run_record(
+    scenario: Scenario, out_dir: Path, metrics: Metrics, wall_s: float, sim_s: float, video: bool
+) -> None:
+    """``run.json`` (how the run was made: file, overrides, criteria as judged, times, versions) and
+    ``scenario.toml``, the file's text as it was when the run started."""
+    try:
+        text = scenario.source.read_text(encoding="utf-8")
+    except OSError:
+        text = None
+    if text is not None:
+        if scenario.overrides:
+            text = "".join(f"# run with --set {o}\n" for o in scenario.overrides) + text
+        write_text_atomic(out_dir / SCENARIO_COPY, text)
     write_json_atomic(
         out_dir / "run.json",
         {
+            "scenario": scenario.name,
+            "description": scenario.common.description,
             "scenario_file": str(scenario.source),
+            "overrides": list(scenario.overrides),
+            "criteria": criteria_record(scenario, metrics),
             "wall_time_s": wall_s,
             "sim_time_s": sim_s,
+            "finished_at": datetime.now().astimezone().isoformat(timespec="seconds"),
             "video": video,
             "mujoco": mujoco.__version__,
             "python": platform.python_version(),
+            "versions": versions(),
             "expected_success": scenario.common.expect.success,
         },
     )
-    return Report(metrics, EXIT_SUCCESS if success else EXIT_TASK_FAILED, wall_s, out_dir, result.summary)

@@ -132,7 +132,7 @@ def load(name_or_path: str, overrides: Sequence[str], tasks: Mapping[str, TaskKi
         )
     common = from_dict(Common, {k: v for k, v in data.items() if k in common_keys}, source)
     params = from_dict(task.Params, {k: v for k, v in data.items() if k in param_keys}, source)
-    scenario: Scenario[Any] = Scenario(common=common, params=params, source=path)
+    scenario: Scenario[Any] = Scenario(common=common, params=params, source=path, overrides=tuple(overrides))
     task.validate(scenario)
     valid_metrics = task.metric_names(scenario)
     for i, crit in enumerate(common.success):

@@ -80,6 +80,7 @@ class Scenario(Generic[P]):
     common: Common
     params: P
     source: Path
+    overrides: tuple[str, ...] = ()  # the ``--set KEY=VALUE`` changes applied to the file, in order
 
     @property
     def name(self) -> str:

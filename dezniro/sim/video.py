@@ -2,7 +2,7 @@
 
 x264 runs in its own process (imageio-ffmpeg), so encoding overlaps with rendering and physics. The video
 is written to a temporary file beside the target and renamed only when complete: an interrupted run
-leaves no half-written ``video.mp4``.
+leaves no half-written ``video.mp4``. Its last frame is kept as ``poster.png``.
 """
 
 from __future__ import annotations
@@ -13,12 +13,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import imageio.v3 as iio
 import imageio_ffmpeg
 import mujoco
 import numpy as np
 
 from dezniro.errors import RenderError
+from dezniro.io import write_bytes_atomic
 from dezniro.names import resolve
+
+POSTER = "poster.png"  # the video's last frame, written beside it
 
 
 @dataclass(frozen=True)
@@ -136,11 +140,14 @@ class VideoRecorder:
         self.frames += 1
 
     def finish(self) -> None:
-        """Flush the encoder and move the complete file into place."""
+        """Flush the encoder and move the complete file into place; the last frame becomes ``poster.png``
+        beside it (the report's poster and the index's thumbnail)."""
         if self._writer is not None:
             self._writer.close()
             self._writer = None
             os.replace(self._tmp, self.path)
+            if self.frames:
+                write_bytes_atomic(self.path.with_name(POSTER), iio.imwrite("<bytes>", self._frame, extension=".png"))
         self._renderer.close()
 
     def abort(self) -> None:
