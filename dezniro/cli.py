@@ -12,6 +12,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from dezniro.errors import DezniroError
 
@@ -62,7 +63,62 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--fps", type=float, help="video frame rate [1/s]")
     parser.add_argument("--jobs", type=int, default=0, help="worker processes for sweeps (0: one per core)")
     parser.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    add_viewer_arguments(parser, live=True)
     return parser
+
+
+def add_viewer_arguments(parser: argparse.ArgumentParser, live: bool) -> None:
+    """The viewer's options, shared by ``run-scenario`` (--view, --replay) and ``replay``."""
+    group = parser.add_argument_group("viewer")
+    if live:
+        group.add_argument("--view", action="store_true",
+                           help="watch the run live in MuJoCo's viewer (a window where a display exists, else "
+                                "MuJoCo Studio's web viewer on this machine's loopback address)")
+        group.add_argument("--replay", type=Path, metavar="RUN_FOLDER",
+                           help="play a run folder's logged states back in the viewer (never re-simulates)")
+    group.add_argument("--viewer", default="auto", metavar="auto|native|web",
+                       help="which viewer: MuJoCo's window (native), Studio's web viewer (web), or auto")
+    group.add_argument("--host", metavar="ADDRESS",
+                       help=f"web viewer address (default {LOOPBACK}: this machine only; another address of this "
+                            "machine makes the viewer reachable from the network, without authentication)")
+    group.add_argument("--port", type=int, default=0, help="web viewer port (default 0: the first free from 8080)")
+    group.add_argument("--rate", type=float, default=1.0,
+                       help=f"speed, x real time (default 1; from {MIN_RATE:g} to {MAX_RATE:g})")
+    group.add_argument("--loop", action="store_true", help="replay: start over at the end instead of pausing")
+
+
+LOOPBACK = "127.0.0.1"
+MIN_RATE, MAX_RATE = 0.01, 100.0
+
+
+def viewer_problem(args: argparse.Namespace, live: bool) -> str | None:
+    """What is wrong with the viewer options, checked before anything starts; None if nothing."""
+    watching = not live or args.view or args.replay is not None
+    if live and args.view and args.replay is not None:
+        return "--view runs a scenario and --replay plays a finished one: give one of them"
+    if not watching:
+        for flag, default in (("host", None), ("port", 0), ("rate", 1.0), ("loop", False), ("viewer", "auto")):
+            if getattr(args, flag) != default:
+                return f"--{flag} is an option of the viewer: use it with --view or --replay"
+        return None
+    if args.viewer not in ("auto", "native", "web"):
+        return f"--viewer {args.viewer!r}: expected auto, native or web"
+    if not MIN_RATE <= args.rate <= MAX_RATE:
+        return f"--rate {args.rate:g}: expected {MIN_RATE:g} to {MAX_RATE:g} (x real time)"
+    if live and args.view and args.jobs:
+        return "--view watches one run as it happens; --jobs runs many at once: give one of them"
+    if live and args.view and args.loop:
+        return "--loop is for --replay: a live run ends when its scenario does"
+    if live and args.replay is not None and (args.scenario or args.set or args.out):
+        return "--replay plays a finished run folder: it takes no scenario, --set or --out"
+    if args.host is not None or args.port:
+        from dezniro.viewer.screen import ViewerError, check_address
+
+        try:
+            check_address(args.host or LOOPBACK, args.port)
+        except ViewerError as err:
+            return str(err)
+    return None
 
 
 def overrides_from(args: argparse.Namespace) -> list[str]:
@@ -101,17 +157,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BrokenPipeError:  # the reader (e.g. `| head`) stopped reading: not an error of ours
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    problem = viewer_problem(args, live=True)
+    if problem is not None:
+        print(f"run-scenario: error: {problem}", file=sys.stderr)
+        return runner.EXIT_BAD_INPUT
+    if args.replay is not None:
+        return replay_folder("run-scenario", args)
     if not args.scenario:
         print("run-scenario: error: give a scenario name or path (see --list)", file=sys.stderr)
         return runner.EXIT_BAD_INPUT
-    progress = Progress(args.scenario, enabled=sys.stderr.isatty() and not args.json)
+    progress = Progress(args.scenario, enabled=sys.stderr.isatty() and not args.json and not args.view)
+    live = None
     try:
         sc = tasks.load(args.scenario, overrides_from(args))
+        if args.view:
+            live = live_view(sc, args)
         out = runner.prepare_out_dir(args.out, args.force, sc.name)
         try:
-            report = runner.execute(sc, out.path, video=not args.no_video, progress=progress, jobs=args.jobs)
+            report = runner.execute(sc, out.path, video=not args.no_video, progress=progress, jobs=args.jobs,
+                                    live=live)
         finally:
             out.release()
+            if live is not None:
+                live.close()
     except DezniroError as err:
         progress.done()
         print(f"run-scenario: error: {err}", file=sys.stderr)
@@ -134,6 +202,59 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {report.summary}")
         print(f"  results in {report.out_dir}/ ({report.wall_s:.2f} s wall)")
     return report.exit_code
+
+
+def live_view(sc: Any, args: argparse.Namespace) -> Any:
+    """The observer that shows the run in the viewer; refuses a scenario with no single episode to watch."""
+    from dezniro import tasks
+    from dezniro.errors import ScenarioError
+    from dezniro.viewer.live import LiveView
+    from dezniro.viewer.screen import open_screen
+
+    if tasks.is_sweep(sc) or tasks.simulated(sc) is None:
+        kind = "a sweep of many headless runs" if tasks.is_sweep(sc) else "a task with no physics to watch"
+        raise ScenarioError(f"{sc.source}: task '{sc.common.task}' is {kind}; --view watches one simulated run "
+                            "(view one of its scenarios instead)")
+    return LiveView(lambda model: open_screen(model, f"dezniro: {sc.name}", args.viewer, args.host, args.port,
+                                              args.rate))
+
+
+def replay_folder(prog: str, args: argparse.Namespace) -> int:
+    """Play a run folder back until the viewer closes or Ctrl-C; 0 when stopped either way."""
+    from dezniro.viewer.replay import load_log, play
+    from dezniro.viewer.screen import open_screen
+
+    folder = args.replay
+    try:
+        log = load_log(folder)
+        screen = open_screen(log.model, f"dezniro replay: {folder.name}", args.viewer, args.host, args.port,
+                             args.rate)
+    except DezniroError as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return 2
+    print(f"replay: {log.n} logged states, {log.time[-1] - log.time[0]:.2f} s at {args.rate:g}x real time; "
+          "pause and scrub in the viewer", flush=True)
+    try:
+        play(log, screen, rate=1.0, loop=args.loop)  # the rate is the screen's speed, which the viewer can change
+    except KeyboardInterrupt:
+        print(f"{prog}: stopped", file=sys.stderr)
+    finally:
+        screen.close()
+    return 0
+
+
+def replay_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``replay`` console script: ``replay RUN_FOLDER``."""
+    parser = argparse.ArgumentParser(prog="replay", description="Play a dezniro run folder's logged states back "
+                                     "in MuJoCo's viewer, with pause and scrubbing; it never re-simulates.")
+    parser.add_argument("replay", type=Path, metavar="RUN_FOLDER", help="a folder written by run-scenario")
+    add_viewer_arguments(parser, live=False)
+    args = parser.parse_args(argv)
+    problem = viewer_problem(args, live=False)
+    if problem is not None:
+        print(f"replay: error: {problem}", file=sys.stderr)
+        return 2
+    return replay_folder("replay", args)
 
 
 if __name__ == "__main__":

@@ -43,4 +43,10 @@ def simulated(scenario: Scenario[Any]) -> SimulatedTask[Any] | None:
     return task if hasattr(task, "setup") else None  # type: ignore[return-value]
 
 
-__all__ = ["TASKS", "load", "simulated", "task_of"]
+def is_sweep(scenario: Scenario[Any]) -> bool:
+    """True for a task that runs many runs (rows of a sweep), each headless: a task says so with
+    ``sweep = True``."""
+    return bool(getattr(TASKS[scenario.common.task], "sweep", False))
+
+
+__all__ = ["TASKS", "is_sweep", "load", "simulated", "task_of"]

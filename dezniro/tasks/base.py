@@ -19,7 +19,7 @@ from dezniro.errors import ModelError, ScenarioError
 from dezniro.kinematics.ik import UnreachablePose
 from dezniro.names import compile_spec
 from dezniro.scenario import Scenario
-from dezniro.sim.episode import Episode, substeps
+from dezniro.sim.episode import Episode, Observer, substeps
 from dezniro.sim.loop import Controller, run
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import MarkerFn, VideoConfig, VideoRecorder
@@ -40,12 +40,14 @@ class SimulationParams:
 
 @dataclass(frozen=True)
 class RunContext:
-    """Where and how a run writes: the output folder (None: nothing is written), video, progress, workers."""
+    """Where and how a run writes: the output folder (None: nothing is written), video, progress, workers, and
+    who watches it live."""
 
     out_dir: Path | None
     video: bool = True
     progress: Callable[[float], None] | None = None
     jobs: int = 1
+    live: Observer | None = None  # watches the run's episode as it happens (a viewer); never writes data
 
 
 HEADLESS = RunContext(out_dir=None, video=False)
@@ -151,9 +153,13 @@ def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
     derived in one replay."""
     episode = setup.episode
     recorder = None
+    added: list[Observer] = []
     if ctx.video and ctx.out_dir is not None:
         recorder = VideoRecorder(ctx.out_dir / "video.mp4", scenario.params.video, setup.markers)
-        episode.observers.append(recorder)
+        added.append(recorder)
+    if ctx.live is not None:
+        added.append(ctx.live)
+    episode.observers.extend(added)
     try:
         run(episode, setup.controller, scenario.seed, ctx.progress)
     except BaseException:
@@ -161,8 +167,8 @@ def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
             recorder.abort()
         raise
     finally:
-        if recorder is not None:
-            episode.observers.remove(recorder)
+        for obs in added:
+            episode.observers.remove(obs)
     if recorder is not None:
         recorder.finish()
     return setup.logger.arrays()

@@ -107,6 +107,7 @@ class GainSweepTask:
     """``task = "arm-gain-sweep"``."""
 
     name: ClassVar[str] = "arm-gain-sweep"
+    sweep: ClassVar[bool] = True  # many runs, each headless: nothing single to watch live
     Params: ClassVar[type] = GainSweepParams
 
     def validate(self, scenario: Scenario[GainSweepParams]) -> None:

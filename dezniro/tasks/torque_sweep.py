@@ -78,6 +78,7 @@ class TorqueSweepTask:
     """``task = "torque-sweep"``."""
 
     name: ClassVar[str] = "torque-sweep"
+    sweep: ClassVar[bool] = True  # many runs, each headless: nothing single to watch live
     Params: ClassVar[type] = TorqueSweepParams
 
     def validate(self, scenario: Scenario[TorqueSweepParams]) -> None:
