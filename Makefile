@@ -22,17 +22,19 @@ system-deps:
 	  echo "system-deps: missing EGL/OpenGL; run as root: apt-get install $(DEBIAN_GL)" >&2; exit 1; \
 	fi
 
-# Optional, for the tests that open a report as a person would: Debian's chromium, headless. Those tests skip
-# with the reason when it cannot be installed; nothing else needs it.
+# Optional, for the tests that look at runs as a person would: Debian's chromium (headless: the reports and
+# the web viewer) and xvfb (a virtual display for MuJoCo's viewer window). Those tests skip with the reason
+# when these cannot be installed; nothing else needs them.
+VIEW_TEST_DEPS := chromium xvfb
 browser:
-	@if command -v chromium >/dev/null || command -v chromium-browser >/dev/null; then \
-	  echo "browser: chromium found"; \
+	@if command -v chromium >/dev/null && command -v Xvfb >/dev/null; then \
+	  echo "browser: chromium and Xvfb found"; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	  echo "browser: installing chromium (optional: the browser tests skip without it)"; \
-	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } \
-	    || echo "browser: chromium could not be installed; the browser tests will be skipped" >&2; \
+	  echo "browser: installing $(VIEW_TEST_DEPS) (optional: the browser and window tests skip without them)"; \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(VIEW_TEST_DEPS) >/dev/null; } \
+	    || echo "browser: $(VIEW_TEST_DEPS) could not be installed; those tests will be skipped" >&2; \
 	else \
-	  echo "browser: no chromium and not root; the browser tests will be skipped (apt-get install chromium)" >&2; \
+	  echo "browser: not root; the browser and window tests will be skipped (apt-get install $(VIEW_TEST_DEPS))" >&2; \
 	fi
 
 $(STAMP): requirements.lock pyproject.toml

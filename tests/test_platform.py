@@ -214,11 +214,13 @@ def test_twenty_runs_at_once_land_in_twenty_folders(tmp_path):
                               stderr=subprocess.PIPE, text=True) for _ in range(20)]
     codes = [p.wait(timeout=600) for p in procs]
     assert codes == [0] * 20, [p.stderr.read() for p in procs if p.returncode]
-    folders = sorted((tmp_path / "runs").iterdir())
+    folders = sorted(p for p in (tmp_path / "runs").iterdir() if p.is_dir())
     assert len(folders) == 20
     for folder in folders:
         assert json.loads((folder / "metrics.json").read_text())["success"] is True
         assert not (folder / ".run.lock").exists()
+    index = (tmp_path / "runs" / "index.html").read_text()
+    assert all(f"{folder.name}/report.html" in index for folder in folders), "the index lists every run"
 
 
 def test_an_explicit_folder_is_held_by_one_run_at_a_time(tmp_path):

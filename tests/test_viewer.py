@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import shutil
 import signal
 import socket
 import struct
@@ -16,9 +17,11 @@ import time
 import urllib.request
 from pathlib import Path
 
+import imageio.v3 as iio
 import mujoco
 import numpy as np
 import pytest
+from browser import Browser, chromium_path
 from websockets.sync.client import connect
 
 from dezniro import runner
@@ -375,3 +378,67 @@ def test_replay_of_a_folder_without_the_log_and_a_port_in_use(tmp_path, run_fold
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
             assert proc.returncode == 2 and "already in use" in proc.stderr, proc.stderr
             assert proc.stderr.count("\n") == 1
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed (make test installs it)")
+def test_headless_chromium_draws_the_replay_with_its_wasm_client(run_folder, tmp_path):
+    """Studio's browser client renders with software WebGL here: the 3-D view is drawn, not blank."""
+    log = load_log(run_folder)
+    screen = WebScreen(log.model, "test")
+    stop = threading.Event()
+    player = threading.Thread(target=play, args=(log, screen), kwargs={"until": stop.is_set}, daemon=True)
+    player.start()
+    try:
+        with Browser(width=1200, height=800) as b:
+            b.open(screen.url)
+            deadline = time.monotonic() + 60
+            spread = 0.0
+            while time.monotonic() < deadline:
+                has_gl = b.evaluate("(() => { const c = document.querySelector('canvas');"
+                                    " return !!c && c.width > 0; })()")
+                if has_gl:
+                    shot = iio.imread(b.screenshot())[..., :3].astype(float)
+                    h, w = shot.shape[:2]
+                    spread = float(shot[h // 4: 3 * h // 4, w // 4: 3 * w // 4].std())  # the 3-D view
+                    if spread > 20.0:
+                        break
+                time.sleep(1.0)
+            (tmp_path / "viewer.png").write_bytes(b.screenshot())
+            assert spread > 20.0, f"the 3-D view stayed blank (pixel spread {spread:.1f}); see {tmp_path}"
+    finally:
+        stop.set()
+        player.join(10)
+        screen.close()
+
+
+@pytest.fixture
+def x_display(tmp_path):
+    """A virtual X display (Debian's xvfb, installed by make test) for MuJoCo's native viewer window."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Debian's xvfb is not installed (make test installs it): no display for the native viewer")
+    number = 90 + os.getpid() % 100
+    proc = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 10
+    while not Path(f"/tmp/.X11-unix/X{number}").exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            pytest.skip("Xvfb did not start")
+        time.sleep(0.05)
+    yield f":{number}"
+    proc.terminate()
+    proc.wait(10)
+
+
+@pytest.mark.slow
+def test_with_a_display_view_opens_mujocos_window_and_the_run_is_unchanged(tmp_path, x_display):
+    out, plain = tmp_path / "viewed", tmp_path / "plain"
+    env = {**os.environ, "HOME": str(tmp_path), "DISPLAY": x_display}
+    proc = subprocess.run([str(BIN / "run-scenario"), "arm-pid", "--view", "--rate", "6", "--no-video", "--out",
+                           str(out)], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "viewer: http" not in proc.stdout, "with a display, the native window is used, not the web viewer"
+    plain.mkdir()
+    runner.execute(load("arm-pid"), plain, video=False)
+    with np.load(out / "trajectory.npz") as a, np.load(plain / "trajectory.npz") as b:
+        assert np.array_equal(a["qpos"], b["qpos"]) and np.array_equal(a["ctrl"], b["ctrl"])

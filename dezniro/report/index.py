@@ -1,12 +1,13 @@
 """``index.html``: every run in a folder of runs, newest first, one row each with a thumbnail.
 
 A run folder is one that holds ``metrics.json``. The rows are read from the folders themselves, so an index
-is always the folder's truth; two runs finishing together each write a complete index (atomically), and the
-one written last has both.
+is always the folder's truth. Runs finishing together take turns (an ``flock`` on ``.index.lock``) to read
+the folder and write the page, so the page written last was read last and lists every finished run.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from dezniro.report.html import GENERATOR, esc, fmt_value, page, unit_of
 from dezniro.sim.video import POSTER
 
 INDEX = "index.html"
+INDEX_LOCK = ".index.lock"
 
 
 @dataclass(frozen=True)
@@ -149,12 +151,18 @@ def write_index(root: Path) -> Path | None:
     """Write ``root/index.html`` listing the runs under ``root``; None (nothing written) when an index.html
     there is not ours."""
     path = root / INDEX
-    if not ours(path):
-        return None
+    with open(root / INDEX_LOCK, "a") as lock:  # noqa: SIM115 - held while the folder is read and the page written
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX)  # released when the file closes, or by the OS if the run dies
+        if not ours(path):
+            return None
+        _write_index(root, path)
+    return path
+
+
+def _write_index(root: Path, path: Path) -> None:
     rows = runs_in(root)
     body = (f"<h1>Runs in {esc(root.resolve().name)}/</h1>"
             f"<p class='muted'>{len(rows)} run{'' if len(rows) == 1 else 's'}, newest first. Each links to its report."
             "</p>"
             + runs_table(rows, root))
     write_text_atomic(path, page(f"dezniro runs: {root.name}", body))
-    return path

@@ -18,6 +18,8 @@ import ipaddress
 import os
 import socket
 import sys
+import threading
+import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -90,6 +92,19 @@ def check_address(host: str, port: int) -> None:
         sock.close()
 
 
+def _accepts(host: str, port: int, timeout_s: float) -> bool:
+    """Wait until ``host:port`` accepts a connection (True), or ``timeout_s`` passes (False)."""
+    deadline = time.monotonic() + timeout_s
+    address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+    while time.monotonic() < deadline:
+        with socket.socket(address[0], socket.SOCK_STREAM) as probe:
+            probe.settimeout(1.0)
+            if probe.connect_ex(address[4]) == 0:
+                return True
+        time.sleep(0.02)
+    return False
+
+
 def is_loopback(host: str) -> bool:
     """True for 127.0.0.0/8 and ::1."""
     return ipaddress.ip_address(host.split("%")[0]).is_loopback
@@ -125,6 +140,9 @@ class WebScreen:
             raise ViewerError(f"the web viewer did not start on {host}:{port}: {err}") from None
         shown = f"[{host}]" if ":" in host else host
         self.url: str | None = f"http://{shown}:{self.port}/"
+        if not _accepts(host, self.port, STARTUP_TIMEOUT_S):  # Studio binds at once but listens from its thread
+            self._close_quietly()
+            raise ViewerError(f"the web viewer bound {host}:{self.port} but did not start listening")
         self._handle.set_model(self.model, data=self.data)
         self._handle.send_to_viewer(self._controls.snapshot())
 
@@ -179,10 +197,14 @@ class NativeScreen:
         self._speed = speed
         self._seek: int | None = None
         self._index = 0
+        before = set(threading.enumerate())
         try:
             self._viewer = mujoco.viewer.launch_passive(self.model, self.data, key_callback=self._key)
         except Exception as err:  # GLFW cannot open a window: no display, or no GL
             raise ViewerError(f"cannot open MuJoCo's viewer window: {err}; use --viewer web") from err
+        # The window's render thread (a daemon): close() waits for it, or the process could exit while it
+        # still draws into a destroyed window (a GLXBadDrawable crash at exit).
+        self._threads = [t for t in threading.enumerate() if t not in before]
 
     def _key(self, key: int) -> None:
         if key == self.KEY_SPACE:
@@ -212,6 +234,8 @@ class NativeScreen:
 
     def close(self) -> None:
         self._viewer.close()
+        for thread in self._threads:
+            thread.join(timeout=5.0)
 
 
 def open_screen(model: mujoco.MjModel, title: str, kind: str = "auto", host: str | None = None, port: int = 0,
