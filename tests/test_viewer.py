@@ -350,6 +350,7 @@ def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder):
 @pytest.mark.parametrize("args, message", [
     (["arm-pid", "--view", "--jobs", "2"], "--jobs runs many at once"),
     (["arm-gain-sweep", "--view"], "is a sweep of many headless runs"),
+    (["plan-prm", "--view"], "a task with no physics to watch"),
     (["arm-pid", "--view", "--rate", "0"], "--rate 0: expected 0.01 to 100"),
     (["arm-pid", "--view", "--host", "203.0.113.7"], "not an address of this machine"),
     (["arm-pid", "--view", "--host", "nowhere"], "expected an IP address"),
