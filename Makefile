@@ -37,11 +37,13 @@ browser:
 	  echo "browser: not root; the browser and window tests will be skipped (apt-get install $(VIEW_TEST_DEPS))" >&2; \
 	fi
 
-$(STAMP): requirements.lock pyproject.toml
+$(STAMP): requirements.lock requirements-ray.lock pyproject.toml
 	@test -n "$(PYTHON)" || { echo "Python 3.11 not found" >&2; exit 1; }
 	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.lock
+	@# Ray is an optional dependency of the package (pip install 'dezniro[ray]'); the tests run sweeps on it
+	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements-ray.lock
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps -e .
 	@touch $(STAMP)
 

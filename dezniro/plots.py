@@ -218,3 +218,62 @@ def plot_coverage(seconds: NDArray[np.float64], region_m: Sequence[float], cell_
     ax.set_ylabel("y [m]")
     fig.tight_layout()
     return save(fig, out_dir / "coverage.png")
+
+
+def plot_campaign(summaries: Mapping[str, Sequence[Mapping[str, Any]]], metric: str | None,
+               all_metric_values: Sequence[float], out_dir: Path) -> list[str]:
+    """``sweep_<key>.png`` per swept key: success rate (95 % Wilson interval) and the metric's median with its
+    5th-95th percentile band against the key's values (the other keys pooled); ``sweep_seeds.png`` for a
+    seeds-only sweep: the metric's distribution."""
+    files = []
+    for key, points in summaries.items():
+        labels = [p["label"] for p in points]
+        x = np.arange(len(points))
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        rate = np.array([np.nan if p["success_rate"] is None else 100 * p["success_rate"] for p in points])
+        ci = np.array([[np.nan, np.nan] if p["success_rate_ci95"] is None else p["success_rate_ci95"]
+                       for p in points]) * 100
+        ax1.errorbar(x, rate, yerr=[rate - ci[:, 0], ci[:, 1] - rate], fmt="o-", capsize=4)
+        ax1.set_ylabel("success rate [%]")
+        ax1.set_ylim(-5, 105)
+        ax1.grid(True, alpha=0.3)
+        ax1.set_title(f"swept: {key}")
+        stats = [p["metrics"].get(metric) if metric else None for p in points]
+        med = np.array([s["median"] if s and "median" in s else np.nan for s in stats])
+        lo = np.array([s["p5"] if s and "p5" in s else np.nan for s in stats])
+        hi = np.array([s["p95"] if s and "p95" in s else np.nan for s in stats])
+        ax2.fill_between(x, lo, hi, alpha=0.25, label="5th-95th percentile")
+        ax2.plot(x, med, "o-", label="median")
+        ax2.set_ylabel(metric or "(no metric)")
+        ax2.grid(True, alpha=0.3)
+        ax2.legend(loc="best")
+        ax2.set_xticks(x, labels, rotation=20)
+        ax2.set_xlabel(key)
+        fig.tight_layout()
+        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in key)
+        files.append(save(fig, out_dir / f"sweep_{safe}.png"))
+    if not summaries and metric and len(all_metric_values):
+        fig, ax = plt.subplots(figsize=(8, 4))
+        ax.hist(all_metric_values, bins=min(30, max(5, len(all_metric_values) // 4)))
+        ax.set_xlabel(metric)
+        ax.set_ylabel("runs")
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        files.append(save(fig, out_dir / "sweep_seeds.png"))
+    return files
+
+
+def plot_convergence(generations: Sequence[Mapping[str, Any]], metric: str, infeasible: float,
+                     out_dir: Path) -> str | None:
+    """``convergence.png``: the best feasible objective after each generation of a tuning."""
+    points = [(g["generation"], g["best"]) for g in generations if g["best"] < infeasible]
+    if not points:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    gens, best = zip(*points)
+    ax.plot(gens, best, "o-")
+    ax.set_xlabel("generation")
+    ax.set_ylabel(f"best {metric}")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return save(fig, out_dir / "convergence.png")

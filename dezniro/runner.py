@@ -141,12 +141,14 @@ def execute(
     progress: Callable[[float], None] | None = None,
     jobs: int = 0,
     live: Observer | None = None,
+    index: bool = True,
 ) -> Report:
     """Run ``scenario`` and write its outputs into ``out_dir`` (which must exist): metrics.json, run.json,
     the scenario file as run, the trajectory and model, then report.html, and the index of the folder of runs.
 
     A diverged simulation and Ctrl-C are recorded as failures (exit codes 1 and 130), with their report;
-    nothing already written is left half-written. ``live`` watches the run as it happens (a viewer).
+    nothing already written is left half-written. ``live`` watches the run as it happens (a viewer). A sweep
+    passes ``index=False`` and writes its folder's index itself, once for many runs.
     """
     task = task_of(scenario)
     header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.seed, "task": task.name}
@@ -179,7 +181,8 @@ def execute(
             write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
         write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video)
         write_report(out_dir)
-        write_index(out_dir.parent)
+        if index:
+            write_index(out_dir.parent)
     except OSError as err:
         raise OutputError(f"cannot write the run's results into {out_dir}: {err}") from err
     return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None)

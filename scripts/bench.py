@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -32,6 +33,8 @@ import numpy as np
 
 import dezniro  # noqa: F401  (chooses the GL backend before mujoco loads)
 from dezniro import envs
+from dezniro.campaign.plan import make_plan as make_sweep_plan
+from dezniro.campaign.sweep import run_sweep
 from dezniro.io import write_json_atomic
 from dezniro.runner import execute
 from dezniro.scenario import scenario_files
@@ -41,6 +44,7 @@ from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks import load, simulated, task_of
 from dezniro.tasks.base import HEADLESS, RunContext, Setup, simulate
 from dezniro.tasks.plan import make_plan
+from dezniro.workers.backends import LocalBackend, RayBackend
 
 REPEATS = 7
 ALL_CORES = RunContext(out_dir=None, video=False, jobs=0)  # headless, a sweep's rows on every core (the CLI's default)
@@ -292,10 +296,92 @@ def bench_video(name: str = "arm-pid", frames: int = 90) -> dict[str, Any]:
             "settings": f"{v.width}x{v.height}, shadows {v.shadows}, reflections {v.reflections}"}
 
 
+def bench_sweeps(runs: int = 200, name: str = "arm-pid") -> dict[str, Any]:
+    """``runs`` headless runs of ``name`` through run-sweep's machinery (each its own folder, as a user's sweep):
+    runs per minute on 1 and 2 local workers, the same through Ray on this machine, and the fixed cost of a run
+    (worker process start, model build, writing the folder) beside the simulated work."""
+    plan = make_sweep_plan(name, seeds=f"0..{runs - 1}")
+    out: dict[str, Any] = {"runs": runs, "scenario": name}
+    root = Path(tempfile.mkdtemp(prefix="dezniro-bench-sweep-"))
+    try:
+        for label, make in (("local_1", lambda: LocalBackend(1)), ("local_2", lambda: LocalBackend(2)),
+                            ("ray_2", lambda: RayBackend(jobs=2))):
+            try:
+                t0 = time.perf_counter()
+                backend = make()
+                started = time.perf_counter()
+            except Exception as err:  # noqa: BLE001 - Ray missing: its row is skipped
+                out[label] = {"skipped": str(err)}
+                continue
+            folder = root / label
+            folder.mkdir()
+            try:
+                result = run_sweep(plan, backend, folder)
+            finally:
+                backend.close()
+            wall = result.wall_s
+            out[label] = {"wall_s": wall, "runs_per_min": 60.0 * runs / wall, "start_s": started - t0,
+                          "succeeded": result.count("succeeded")}
+        out["speedup_2_vs_1"] = out["local_1"]["wall_s"] / out["local_2"]["wall_s"]
+        if "wall_s" in out["ray_2"]:
+            out["ray_overhead"] = out["ray_2"]["wall_s"] / out["local_2"]["wall_s"] - 1.0
+        # the fixed cost of one run, in this process
+        sc = load(name)
+        task = task_of(sc)
+        n = 10
+        t0 = time.perf_counter()
+        for _ in range(n):
+            task.setup(sc)  # type: ignore[attr-defined]
+        build = (time.perf_counter() - t0) / n
+        t0 = time.perf_counter()
+        for _ in range(n):
+            task.run(sc, HEADLESS)
+        run = (time.perf_counter() - t0) / n
+        t0 = time.perf_counter()
+        for k in range(n):
+            d = root / f"one-{k}"
+            d.mkdir()
+            execute(sc, d, video=False, index=False)
+        executed = (time.perf_counter() - t0) / n
+        t0 = time.perf_counter()
+        for _ in range(3):
+            subprocess.run([sys.executable, "-c", "import dezniro.campaign.sweep, dezniro.tasks"], check=True)
+        start = (time.perf_counter() - t0) / 3
+        out["per_run"] = {"process_start_s": start, "model_build_s": build, "simulate_and_measure_s": run - build,
+                          "write_folder_s": executed - run, "total_s": executed}
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    return out
+
+
+def print_sweeps(r: dict[str, Any]) -> None:
+    print(f"\n| sweep of {r['runs']} {r['scenario']} runs, headless | wall [s] | runs per minute | ratio | target |")
+    print("|---|---|---|---|---|")
+    print(f"| local pool, 1 worker | {r['local_1']['wall_s']:.1f} | {r['local_1']['runs_per_min']:.0f} | | |")
+    print(f"| local pool, 2 workers | {r['local_2']['wall_s']:.1f} | {r['local_2']['runs_per_min']:.0f} | "
+          f"{r['speedup_2_vs_1']:.2f}x of 1 worker | ≥ 1.8x |")
+    if "ray_overhead" in r:
+        print(f"| Ray on this machine, 2 CPUs (start {r['ray_2']['start_s']:.1f} s not counted) | "
+              f"{r['ray_2']['wall_s']:.1f} | {r['ray_2']['runs_per_min']:.0f} | overhead "
+              f"{100 * r['ray_overhead']:+.0f} % vs the local pool | ≤ 15 % |")
+    p = r["per_run"]
+    print(f"\nper run: worker process start {p['process_start_s']:.2f} s (once per worker, not per run), model "
+          f"build {p['model_build_s']:.3f} s, simulate and measure {p['simulate_and_measure_s']:.3f} s, write the "
+          f"folder {p['write_folder_s']:.3f} s: {p['total_s']:.3f} s a run in all")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
+    parser.add_argument("--only", choices=("sweeps",),
+                        help="run one section alone, print it and update that section of --out")
     args = parser.parse_args()
+    if args.only == "sweeps":
+        section = bench_sweeps()
+        previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
+        write_json_atomic(args.out, {**previous, "sweeps": section})
+        print_sweeps(section)
+        return 0
     results = {
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
                    f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
@@ -313,6 +399,7 @@ def main() -> int:
         "planning": bench_planning(),
         "video_arm_pid": bench_video(),
         "video_brick_pass": bench_video("brick-pass"),
+        "sweeps": bench_sweeps(),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, results)
@@ -363,6 +450,7 @@ def main() -> int:
             print(f"| {name} | {r['solve_s']:.4f} | {r['length_m']:.2f} |")
         else:
             print(f"| {name} | {r.get('note')} | |")
+    print_sweeps(results["sweeps"])
     return 0
 
 

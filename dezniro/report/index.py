@@ -49,6 +49,9 @@ def read_json(path: Path) -> dict[str, Any]:
 def verdict_of(metrics: dict[str, Any], run: dict[str, Any]) -> tuple[str, str]:
     """(text, css class) of a run's verdict, with the scenario file's expectation beside it."""
     success = bool(metrics.get("success"))
+    if metrics.get("task") == "sweep":
+        done = f"{metrics.get('succeeded', 0)} of {metrics.get('finished', 0)} finished runs succeeded"
+        return (f"sweep complete: {done}", "pass") if success else (f"sweep incomplete: {done}", "fail")
     expected = run.get("expected_success", True)
     if success:
         if expected is False:

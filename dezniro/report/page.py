@@ -101,14 +101,16 @@ def render(run_dir: Path) -> str:
         body.append(f"<p class='description'>{esc(run['description'])}</p>")
     reason_html = f"<span class='reason'>{esc(reason)}</span>" if reason else ""
     body.append(f"<div class='verdict {cls}' id='verdict'>{esc(verdict)}{reason_html}</div>")
-    facts = [f"task <code>{esc(metrics.get('task', run.get('task', '?')))}</code>",
-             f"seed {esc(metrics.get('seed', run.get('seed', '?')))}"]
+    facts = [f"task <code>{esc(metrics.get('task', run.get('task', '?')))}</code>"]
+    if metrics.get("seed") is not None:
+        facts.append(f"seed {esc(metrics['seed'])}")
     if run.get("overrides"):
         facts.append("overrides " + ", ".join(f"<code>{esc(o)}</code>" for o in run["overrides"]))
     body.append(f"<p class='muted'>{' · '.join(facts)}</p>")
 
     criteria = list(run.get("criteria") or [])
-    body.append("<h2>Success criteria</h2>" + criteria_table(criteria, metrics))
+    if metrics.get("task") != "sweep":  # a sweep's runs each have their criteria; the sweep has its summary
+        body.append("<h2>Success criteria</h2>" + criteria_table(criteria, metrics))
 
     if (run_dir / "video.mp4").is_file():
         poster = f" poster='{POSTER}'" if (run_dir / POSTER).is_file() else ""

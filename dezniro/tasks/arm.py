@@ -20,6 +20,7 @@ from dezniro.control.pid import PidGains
 from dezniro.control.trajectory import Segment, piecewise_reference
 from dezniro.errors import ModelError, ScenarioError, UnreachableError
 from dezniro.kinematics.arm3 import Arm3
+from dezniro.metrics.step_response import measure as measure_step
 from dezniro.names import resolve
 from dezniro.scenario import Scenario, load
 from dezniro.scenes.asset import ModelConfig, build_spec
@@ -142,6 +143,36 @@ def load_compared(scenario: Scenario[ArmTargetsParams]) -> Scenario[ArmTargetsPa
     return other.with_params(dataclasses.replace(other.params, duration_s=p.duration_s))
 
 
+STEP_MEASURES = ("itae_rad_s2", "overshoot_pct", "rise_time_s", "settling_time_s", "settled")
+
+
+def is_step(targets: TargetsConfig) -> bool:
+    """One target reached with no move time: the joint reference steps at t = 0, and the classic step
+    measures apply (the gain table's rows are such runs)."""
+    return len(targets.xyz_m) == 1 and targets.move_s == 0.0
+
+
+def step_metrics(time: NDArray[np.float64], qpos: NDArray[np.float64], q_goal: NDArray[np.float64]) -> Metrics:
+    """Each joint's step response (dezniro.metrics.step_response) and the totals a tuner optimises: ITAE
+    summed over the joints, the largest overshoot, the longest settling time (None if a joint never settles)."""
+    out: Metrics = {}
+    responses = [measure_step(time, qpos[:, j], float(q_goal[j])) for j in range(len(JOINTS))]
+    for joint, r in zip(JOINTS, responses):
+        out[f"step_{joint}_itae_rad_s2"] = r.itae_rad_s2
+        out[f"step_{joint}_overshoot_pct"] = r.overshoot_pct
+        out[f"step_{joint}_rise_time_s"] = r.rise_time_s
+        out[f"step_{joint}_settling_time_s"] = r.settling_time_s if r.settled else None
+        out[f"step_{joint}_settled"] = r.settled
+    out["step_itae_rad_s2"] = float(sum(r.itae_rad_s2 for r in responses))
+    overshoots = [r.overshoot_pct for r in responses if r.overshoot_pct is not None]
+    out["step_overshoot_max_pct"] = float(max(overshoots)) if overshoots else None
+    out["step_settled"] = all(r.settled for r in responses)
+    times = [r.settling_time_s for r in responses]
+    out["step_settling_time_max_s"] = (float(max(t for t in times if t is not None))
+                                       if out["step_settled"] and all(t is not None for t in times) else None)
+    return out
+
+
 class ArmTargetsTask:
     """``task = "arm-targets"``."""
 
@@ -179,6 +210,9 @@ class ArmTargetsTask:
         out |= {f"target_{i + 1}_error_m" for i in range(len(p.targets.xyz_m))}
         out |= {f"peak_torque_{j}_Nm" for j in JOINTS}
         out |= {f"final_error_{j}_rad" for j in JOINTS}
+        if is_step(p.targets):
+            out |= {f"step_{j}_{m}" for j in JOINTS for m in STEP_MEASURES}
+            out |= {"step_itae_rad_s2", "step_overshoot_max_pct", "step_settling_time_max_s", "step_settled"}
         if p.compare.scenario:
             out |= {
                 "baseline_rms_tracking_error_m",
@@ -255,6 +289,8 @@ class ArmTargetsTask:
             metrics[f"peak_torque_{joint}_Nm"] = float(np.abs(ctrl[:, j]).max())
             metrics[f"final_error_{joint}_rad"] = float(q_ref[-1, j] - arrays["qpos"][-1, j])
         metrics["saturation_fraction"] = float(np.mean(np.any(np.abs(ctrl) >= limits - 1e-9, axis=1)))
+        if is_step(p.targets):
+            metrics.update(step_metrics(time, arrays["qpos"], q_ref[-1]))
         metrics["max_contacts"] = int(arrays["ncon"].max())
         metrics["duration_s"] = round(float(time[-1]), 9)
         arrays["target/q_ref"] = q_ref
@@ -291,4 +327,11 @@ class ArmTargetsTask:
         ) + f", RMS tracking error {float(m['rms_tracking_error_m']) * 1000:.1f} mm"  # type: ignore[arg-type]
         if "tracking_error_ratio" in m:
             result.summary += f" ({float(m['tracking_error_ratio']):.3f} x {p.compare.scenario})"  # type: ignore[arg-type]
+        if is_step(p.targets):
+            settle = m["step_settling_time_max_s"]
+            result.summary = (f"step: ITAE {float(m['step_itae_rad_s2']):.3f} rad·s² over the joints, overshoot at "  # type: ignore[arg-type]
+                              f"most {float(m['step_overshoot_max_pct'] or 0.0):.2f} %, "  # type: ignore[arg-type]
+                              + (f"every joint settled by {float(settle):.2f} s" if settle is not None  # type: ignore[arg-type]
+                                 else "a joint never settles within 2 %")
+                              + f", {100 * float(m['saturation_fraction']):.2f} % of ticks at a torque limit")  # type: ignore[arg-type]
         return result

@@ -2,16 +2,14 @@
 
 Every row applies the same Kp/Ki/Kd to all three joints and steps the joint reference from ``home`` to
 the IK solution of ``sweep.step_xyz_m`` (a step, not a smooth move, so the classic step measures apply).
-Rows run in parallel processes. Outputs: ``gain_sweep.csv``, ``gain_sweep.md`` and one overlay plot per
-joint; the verdict of each row comes from its measurements (dezniro.metrics.step_response).
+Rows run in parallel on local workers (``dezniro.workers``). Outputs: ``gain_sweep.csv``, ``gain_sweep.md``
+and one overlay plot per joint; the verdict of each row comes from its measurements (dezniro.metrics.step_response).
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Literal
@@ -26,6 +24,7 @@ from dezniro.scenario import Scenario
 from dezniro.scenes.asset import ModelConfig
 from dezniro.tasks.arm import JOINTS, ArmTargetsParams, ArmTargetsTask, ControllerConfig, TargetsConfig, Vec3
 from dezniro.tasks.base import HEADLESS, Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, simulate
+from dezniro.workers.backends import LocalBackend, available_cpus
 
 
 @dataclass(frozen=True)
@@ -91,11 +90,13 @@ def video_row(scenario: Scenario[GainSweepParams]) -> Scenario[ArmTargetsParams]
 
 
 def simulate_rows(row_scenarios: list[Scenario[ArmTargetsParams]], jobs: int) -> list[dict[str, NDArray[np.float64]]]:
-    """Simulate every row, in ``jobs`` worker processes (each row is independent and deterministic)."""
-    if jobs > 1 and len(row_scenarios) > 1:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(row_scenarios))) as pool:
-            return list(pool.map(_run_row, row_scenarios))
-    return [_run_row(s) for s in row_scenarios]
+    """Simulate every row on ``jobs`` local workers (0: one per CPU this process may use); each row is
+    independent and deterministic."""
+    backend = LocalBackend(min(jobs or available_cpus(), len(row_scenarios)))
+    try:
+        return backend.map(_run_row, row_scenarios)
+    finally:
+        backend.close()
 
 
 def row_label(i: int, row: GainRow) -> str:
@@ -135,7 +136,7 @@ class GainSweepTask:
         p = scenario.params
         sweep: SweepConfig = p.sweep
         row_scenarios = [row_scenario(scenario, row) for row in sweep.rows]
-        runs = simulate_rows(row_scenarios, sweep.jobs or ctx.jobs or (os.cpu_count() or 1))
+        runs = simulate_rows(row_scenarios, sweep.jobs or ctx.jobs)
         if ctx.progress is not None:
             ctx.progress(1.0)
         responses: list[list[StepResponse]] = []

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -24,6 +22,7 @@ from dezniro.scenario import Scenario
 from dezniro.scenario import load as load_scenario
 from dezniro.tasks.base import HEADLESS, Metrics, RunContext, TaskResult
 from dezniro.tasks.torque import TorqueParams, TorqueTask
+from dezniro.workers.backends import LocalBackend, available_cpus
 
 ROW_METRICS = ("knocked_fraction", "bricks_knocked", "wall_hit", "release_speed_m_s", "first_touch_along_m",
                "first_touch_height_m", "saturated_ticks", "arm_wall_contacts", "arm_arm_contacts",
@@ -100,12 +99,11 @@ class TorqueSweepTask:
     def run(self, scenario: Scenario[TorqueSweepParams], ctx: RunContext) -> TaskResult:
         p = scenario.params
         rows = [row_scenario(scenario, row) for row in p.rows]
-        jobs = p.jobs or ctx.jobs or (os.cpu_count() or 1)
-        if jobs > 1 and len(rows) > 1:
-            with ProcessPoolExecutor(max_workers=min(jobs, len(rows))) as pool:
-                results = list(pool.map(_run_row, rows))
-        else:
-            results = [_run_row(r) for r in rows]
+        backend = LocalBackend(min(p.jobs or ctx.jobs or available_cpus(), len(rows)))
+        try:
+            results = backend.map(_run_row, rows)
+        finally:
+            backend.close()
         if ctx.progress is not None:
             ctx.progress(1.0)
         metrics: Metrics = {"rows": len(rows)}
