@@ -206,8 +206,10 @@ def test_ray_and_the_local_pool_give_the_same_sweep_csv(small_sweep, tmp_path):
 
 
 def _sweep_cli(*args: str, **kw) -> subprocess.Popen:
+    # A shell without job control starts background jobs with SIGINT ignored, which the child would inherit
+    # (and rightly honour): the child starts with Ctrl-C's default, as at a terminal.
     return subprocess.Popen([str(BIN / "run-sweep"), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kw)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kw)
 
 
 @pytest.mark.slow

@@ -279,12 +279,37 @@ def test_web_viewer_listens_on_loopback_only_by_default(run_folder):
             screen.close()
 
 
+def test_an_explicit_host_prints_its_url_and_the_warning(run_folder):
+    from dezniro.viewer.screen import open_screen
+
+    ipv4 = [a for a in machine_addresses() if ":" not in a]
+    if not ipv4:
+        pytest.skip("this machine has no non-loopback IPv4 address")
+    said: list[str] = []
+    screen = open_screen(load_log(run_folder).model, "test", "web", host=ipv4[0], say=said.append)
+    try:
+        assert said[0] == f"viewer: http://{ipv4[0]}:{screen.port}/  (Ctrl-C stops)"
+        assert "WARNING" in said[1] and "no authentication" in said[1]
+    finally:
+        screen.close()
+    said.clear()
+    screen = open_screen(load_log(run_folder).model, "test", "web", say=said.append)
+    screen.close()
+    assert len(said) == 1 and said[0].startswith(f"viewer: http://{LOOPBACK}:"), "no warning on loopback"
+
+
 def _cli(*args: str, **kw) -> subprocess.Popen:
     env = {**os.environ, "HOME": kw.pop("home")}
     env.pop("DISPLAY", None)
     env.pop("WAYLAND_DISPLAY", None)
     return subprocess.Popen([str(BIN / "run-scenario"), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, **kw)
+                            text=True, env=env, preexec_fn=default_sigint, **kw)
+
+
+def default_sigint() -> None:
+    """A shell without job control starts background jobs with SIGINT ignored, which the child would inherit
+    (and rightly honour): the child starts with Ctrl-C's default, as at a terminal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _url_port(proc: subprocess.Popen) -> int:
@@ -334,7 +359,7 @@ def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder):
     env = {**os.environ, "HOME": str(tmp_path)}
     env.pop("DISPLAY", None)
     proc = subprocess.Popen([str(BIN / "replay"), str(run_folder), "--rate", "0.5"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=default_sigint)
     port = _url_port(proc)
     qpos = logged_states(run_folder)
     assert all(logged_frames_in(p, qpos) for p in payloads(port, 3))
