@@ -181,10 +181,13 @@ def execute(
             write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
         write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video)
         write_report(out_dir)
-        if index:
-            write_index(out_dir.parent)
     except OSError as err:
         raise OutputError(f"cannot write the run's results into {out_dir}: {err}") from err
+    if index:
+        try:
+            write_index(out_dir.parent)
+        except OSError:
+            pass  # the folder of runs is not writable: the run's own results are complete, the index is a convenience
     return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None)
 
 

@@ -214,3 +214,14 @@ def test_report_in_a_real_browser(runs, tmp_path):
         href = b.evaluate("document.querySelector('a[href=\"ok/report.html\"]').href")
         b.open(href)  # the link leads to the run's page
         assert b.evaluate("document.title").startswith("arm-pid: succeeded")
+
+
+def test_a_folder_of_runs_that_cannot_be_written_still_gets_the_run(tmp_path, monkeypatch):
+    import dezniro.runner as runner_module
+
+    def refuse(root):
+        raise PermissionError(13, "Permission denied", str(root / "index.html"))
+
+    monkeypatch.setattr(runner_module, "write_index", refuse)
+    report = runner.execute(load("plan-prm"), tmp_path, video=False)
+    assert report.exit_code == 0 and (tmp_path / "report.html").is_file() and (tmp_path / "metrics.json").is_file()
