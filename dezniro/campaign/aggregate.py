@@ -18,7 +18,6 @@ from scipy.stats import binomtest
 from dezniro.io import write_json_atomic, write_text_atomic
 
 Row = dict[str, Any]
-FIXED_COLUMNS = ("run", "folder", "seed", "status", "exit_code", "wall_s")
 # statuses of runs that ended with a verdict (a crash counts as a failed run; an interrupted one not at all)
 JUDGED = ("succeeded", "failed", "diverged", "crashed", "error")
 
