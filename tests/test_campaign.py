@@ -216,6 +216,15 @@ def _sweep_cli(*args: str, **kw) -> subprocess.Popen:
 def test_ctrl_c_keeps_finished_runs_and_resume_finishes_the_sweep(tmp_path):
     out = tmp_path / "sweep"
     proc = _sweep_cli("arm-pid", "--seeds", "0..39", "--jobs", "2", "--out", str(out), start_new_session=True)
+    try:
+        _interrupt_then_resume(proc, out)
+    finally:
+        if proc.poll() is None:  # a failed test leaves no sweep running
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+
+
+def _interrupt_then_resume(proc: subprocess.Popen, out: Path) -> None:
     finished = 0
     assert proc.stdout is not None
     for line in proc.stdout:

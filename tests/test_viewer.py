@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import multiprocessing
 import os
 import shutil
 import signal
@@ -136,6 +137,14 @@ def logged_frames_in(payload: bytes, states: np.ndarray) -> list[int]:
     return [k for k in range(len(states)) if states[k].tobytes() in payload]
 
 
+def in_fresh_process(fn, *args):
+    """Run ``fn(*args)`` in a fresh interpreter: MuJoCo Studio 4.0.1 keeps state across web viewers in one
+    process (here a third viewer opened after two were closed crashed it, and a closed one stayed reachable),
+    while each of our commands opens one. An assertion inside ``fn`` fails the test as usual."""
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        return pool.apply(fn, args)
+
+
 # --- addresses ------------------------------------------------------------------------------------------------
 
 
@@ -233,6 +242,10 @@ def test_replay_refuses_a_folder_that_is_not_a_run(tmp_path, run_folder):
 
 
 def test_web_viewer_serves_its_page_streams_logged_states_and_scrubs(run_folder):
+    in_fresh_process(_job_web_viewer_serves_its_page_streams_logged_states_and_scrubs, run_folder)
+
+
+def _job_web_viewer_serves_its_page_streams_logged_states_and_scrubs(run_folder):
     log = load_log(run_folder)
     qpos = logged_states(run_folder)
     screen = WebScreen(log.model, "test", port=0)
@@ -262,40 +275,61 @@ def test_web_viewer_listens_on_loopback_only_by_default(run_folder):
     others = machine_addresses()
     if not others:
         pytest.skip("this machine has no non-loopback address to check")
-    log = load_log(run_folder)
-    screen = WebScreen(log.model, "test")
-    try:
-        assert reachable(LOOPBACK, screen.port)
-        for addr in others:
-            assert not reachable(addr, screen.port), f"the viewer is reachable on {addr}"
-    finally:
-        screen.close()
+    port, refused = in_fresh_process(_job_listen, run_folder, None, others)
+    assert refused == {addr: False for addr in others}, "the viewer is reachable only on the loopback address"
     ipv4 = [a for a in others if ":" not in a]
     if ipv4:  # the check above can see a listening port: with --host it does
-        screen = WebScreen(log.model, "test", host=ipv4[0])
-        try:
-            assert reachable(ipv4[0], screen.port) and not reachable(LOOPBACK, screen.port)
-        finally:
-            screen.close()
+        port, reached = in_fresh_process(_job_listen, run_folder, ipv4[0], [ipv4[0], LOOPBACK])
+        assert reached == {ipv4[0]: True, LOOPBACK: False}
+
+
+def _job_listen(run_folder, host, addresses):
+    """Open a web viewer (on ``host``, or the default) and report whether each address reaches its port."""
+    screen = WebScreen(load_log(run_folder).model, "test", **({"host": host} if host else {}))
+    try:
+        if host is None:
+            assert reachable(LOOPBACK, screen.port)
+        return screen.port, {addr: reachable(addr, screen.port) for addr in addresses}
+    finally:
+        screen.close()
 
 
 def test_an_explicit_host_prints_its_url_and_the_warning(run_folder):
-    from dezniro.viewer.screen import open_screen
-
     ipv4 = [a for a in machine_addresses() if ":" not in a]
     if not ipv4:
         pytest.skip("this machine has no non-loopback IPv4 address")
+    port, said = in_fresh_process(_job_said, run_folder, ipv4[0])
+    assert said[0] == f"viewer: http://{ipv4[0]}:{port}/  (Ctrl-C stops)"
+    assert len(said) == 2 and "WARNING" in said[1] and "no authentication" in said[1]
+    port, said = in_fresh_process(_job_said, run_folder, None)
+    assert said == [f"viewer: http://{LOOPBACK}:{port}/  (Ctrl-C stops)"], "no warning on loopback"
+
+
+def _job_said(run_folder, host):
+    """What opening a web viewer on ``host`` (None: the default) prints."""
+    from dezniro.viewer.screen import open_screen
+
     said: list[str] = []
-    screen = open_screen(load_log(run_folder).model, "test", "web", host=ipv4[0], say=said.append)
-    try:
-        assert said[0] == f"viewer: http://{ipv4[0]}:{screen.port}/  (Ctrl-C stops)"
-        assert "WARNING" in said[1] and "no authentication" in said[1]
-    finally:
-        screen.close()
-    said.clear()
-    screen = open_screen(load_log(run_folder).model, "test", "web", say=said.append)
+    screen = open_screen(load_log(run_folder).model, "test", "web", host=host, say=said.append)
     screen.close()
-    assert len(said) == 1 and said[0].startswith(f"viewer: http://{LOOPBACK}:"), "no warning on loopback"
+    return screen.port, said
+
+
+@pytest.fixture
+def reap():
+    """Register a child process; it is killed at the end of the test if it still runs (a failed test must not
+    leave a viewer listening on a port the next tests would take)."""
+    procs: list[subprocess.Popen] = []
+
+    def register(proc: subprocess.Popen) -> subprocess.Popen:
+        procs.append(proc)
+        return proc
+
+    yield register
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
 
 
 def _cli(*args: str, **kw) -> subprocess.Popen:
@@ -321,9 +355,9 @@ def _url_port(proc: subprocess.Popen) -> int:
 
 
 @pytest.mark.slow
-def test_view_streams_the_live_run_and_stops_when_it_ends(tmp_path):
+def test_view_streams_the_live_run_and_stops_when_it_ends(tmp_path, reap):
     out = tmp_path / "live"
-    proc = _cli("arm-pid", "--view", "--rate", "3", "--no-video", "--out", str(out), home=str(tmp_path))
+    proc = reap(_cli("arm-pid", "--view", "--rate", "3", "--no-video", "--out", str(out), home=str(tmp_path)))
     port = _url_port(proc)
     got = payloads(port, 20)
     stdout, stderr = proc.communicate(timeout=60)
@@ -340,9 +374,9 @@ def test_view_streams_the_live_run_and_stops_when_it_ends(tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_a_viewed_run_cleanly(tmp_path):
+def test_ctrl_c_stops_a_viewed_run_cleanly(tmp_path, reap):
     out = tmp_path / "live"
-    proc = _cli("arm-pid", "--view", "--rate", "0.5", "--no-video", "--out", str(out), home=str(tmp_path))
+    proc = reap(_cli("arm-pid", "--view", "--rate", "0.5", "--no-video", "--out", str(out), home=str(tmp_path)))
     port = _url_port(proc)
     payloads(port, 2)
     proc.send_signal(signal.SIGINT)
@@ -355,11 +389,11 @@ def test_ctrl_c_stops_a_viewed_run_cleanly(tmp_path):
 
 
 @pytest.mark.slow
-def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder):
+def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder, reap):
     env = {**os.environ, "HOME": str(tmp_path)}
     env.pop("DISPLAY", None)
-    proc = subprocess.Popen([str(BIN / "replay"), str(run_folder), "--rate", "0.5"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=default_sigint)
+    proc = reap(subprocess.Popen([str(BIN / "replay"), str(run_folder), "--rate", "0.5"], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, env=env, preexec_fn=default_sigint))
     port = _url_port(proc)
     qpos = logged_states(run_folder)
     assert all(logged_frames_in(p, qpos) for p in payloads(port, 3))
@@ -409,6 +443,10 @@ def test_replay_of_a_folder_without_the_log_and_a_port_in_use(tmp_path, run_fold
 @pytest.mark.slow
 @pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed (make test installs it)")
 def test_headless_chromium_draws_the_replay_with_its_wasm_client(run_folder, tmp_path):
+    in_fresh_process(_job_headless_chromium_draws_the_replay_with_its_wasm_client, run_folder, tmp_path)
+
+
+def _job_headless_chromium_draws_the_replay_with_its_wasm_client(run_folder, tmp_path):
     """Studio's browser client renders with software WebGL here: the 3-D view is drawn, not blank."""
     log = load_log(run_folder)
     screen = WebScreen(log.model, "test")
