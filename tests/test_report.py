@@ -89,9 +89,9 @@ def test_units_come_from_metric_names():
 
 
 def test_markdown_tables_become_html_tables_and_text_is_escaped():
-    out = markdown_to_html("| a | b |\n|---|---|\n| 1 | **no: <x>** |\ntext & more")
+    out = markdown_to_html("| a | b |\n|---|---|\n| 1 | **no: <x>** |\ntext & more `k_m`")
     assert "<th>a</th><th>b</th>" in out and "<td>1</td><td><strong>no: &lt;x&gt;</strong></td>" in out
-    assert "<p>text &amp; more</p>" in out
+    assert "<p>text &amp; more <code>k_m</code></p>" in out
 
 
 def test_report_rows_are_the_criteria_as_judged(runs):

@@ -69,7 +69,8 @@ def fmt_value(value: Any, unit: str = "") -> str:
 
 
 def markdown_to_html(text: str) -> str:
-    """The Markdown our tasks write (pipe tables, **bold**, plain lines) as HTML; everything else escaped."""
+    """The Markdown our tasks write (pipe tables, headings, **bold**, `code`, plain lines) as HTML; everything
+    else escaped."""
     out: list[str] = []
     lines = text.splitlines()
     i = 0
@@ -92,7 +93,8 @@ def markdown_to_html(text: str) -> str:
 
 
 def _inline(text: str) -> str:
-    return re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", esc(text))
+    out = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", esc(text))
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
 
 
 def _cells(row: str) -> list[str]:

@@ -109,7 +109,7 @@ def render(run_dir: Path) -> str:
     body.append(f"<p class='muted'>{' · '.join(facts)}</p>")
 
     criteria = list(run.get("criteria") or [])
-    if metrics.get("task") != "sweep":  # a sweep's runs each have their criteria; the sweep has its summary
+    if metrics.get("task") not in ("sweep", "tune"):  # their runs have the criteria; they have their summaries
         body.append("<h2>Success criteria</h2>" + criteria_table(criteria, metrics))
 
     if (run_dir / "video.mp4").is_file():
