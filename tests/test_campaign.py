@@ -322,3 +322,25 @@ def test_bad_tune_input_is_one_line_and_exit_2(args, message, tmp_path):
     proc = subprocess.run([str(BIN / "run-tune"), *args], capture_output=True, text=True, timeout=120,
                           cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr, proc.stderr
+
+
+@pytest.mark.slow
+def test_a_sweep_started_with_ctrl_c_ignored_ignores_it_in_its_workers_too(tmp_path):
+    """A job started in the background of a shell without job control has SIGINT ignored: neither the sweep
+    nor its workers' runs are interrupted by a SIGINT to the process group."""
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([str(BIN / "run-sweep"), "arm-pid", "--seeds", "0..7", "--jobs", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if "/8 run-" in line:
+                os.killpg(proc.pid, signal.SIGINT)
+                break
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, stderr
+    assert [r["status"] for r in read_csv(out / "sweep.csv")] == ["succeeded"] * 8

@@ -11,11 +11,9 @@ the base file's text and the run's overrides).
 from __future__ import annotations
 
 import json
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from dezniro import plots, runner, tasks
@@ -40,35 +38,15 @@ class Job:
     video: bool = False
 
 
-_in_run = False
-
-
-def _interrupt_while_running(signum: int, frame: FrameType | None) -> None:
-    """A worker's SIGINT: interrupt the run in progress (it records itself as interrupted), else ignore."""
-    if _in_run:
-        raise KeyboardInterrupt
-
-
 def run_one(job: Job) -> dict[str, Any]:
     """One run of a sweep, in a worker: load, execute into its folder, report its exit code and metrics."""
-    global _in_run
-    try:
-        previous = signal.signal(signal.SIGINT, _interrupt_while_running)
-    except ValueError:  # not the main thread (a Ray worker may run tasks elsewhere): Ray's cancel interrupts
-        previous = None
     folder = Path(job.folder)
     folder.mkdir(parents=True, exist_ok=True)
     write_json_atomic(folder / RUN_RECORD, {"hash": job.run_hash, "overrides": list(job.overrides)})
     start = time.perf_counter()
-    _in_run = True
-    try:
-        scenario = tasks.load(job.base, job.overrides)
-        loaded = time.perf_counter()
-        report = runner.execute(scenario, folder, video=job.video, index=False)
-    finally:
-        _in_run = False
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+    scenario = tasks.load(job.base, job.overrides)
+    loaded = time.perf_counter()
+    report = runner.execute(scenario, folder, video=job.video, index=False)  # records a Ctrl-C as interrupted
     return {"exit_code": report.exit_code, "metrics": report.metrics, "wall_s": time.perf_counter() - start,
             "load_s": loaded - start}
 

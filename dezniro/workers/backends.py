@@ -65,17 +65,26 @@ class Backend(Protocol):
         """Free the workers."""
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the sweep, which stops what is in flight (a terminal sends it to them too:
-    ``runner.execute`` records a run interrupted while it runs)."""
+_interruptible = False  # in a local worker: whether Ctrl-C interrupts the item it runs (as it would the parent)
+
+
+def _init_worker(interruptible: bool) -> None:
+    """An idle worker leaves Ctrl-C to the parent; while it runs an item, Ctrl-C (a terminal sends it to the
+    whole process group) interrupts the item, unless the parent itself was started with Ctrl-C ignored."""
+    global _interruptible
+    _interruptible = interruptible
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler) if _interruptible else None
     try:
         return Outcome(value=fn(item))
     except Exception as err:  # noqa: BLE001 - recorded against the item; the sweep goes on
         return Outcome(error=f"{type(err).__name__}: {err}")
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 class LocalBackend:
@@ -90,7 +99,9 @@ class LocalBackend:
         self._pool: ProcessPoolExecutor | None = None
 
     def _fresh_pool(self, workers: int | None = None) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=workers or self.workers, initializer=_ignore_sigint)
+        interruptible = signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
+        return ProcessPoolExecutor(max_workers=workers or self.workers, initializer=_init_worker,
+                                   initargs=(interruptible,))
 
     def outcomes(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Outcome]]:
         todo = list(range(len(items)))
