@@ -15,6 +15,12 @@ from typing import Any
 from dezniro.errors import DezniroError
 
 
+def check_jobs(jobs: int | None) -> None:
+    """``--jobs``: 1 or more, or left out for every CPU (the backends take 0 for that)."""
+    if jobs is not None and jobs < 1:
+        raise DezniroError(f"--jobs {jobs}: expected 1 or more (leave it out for every CPU)")
+
+
 def sweep_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="run-sweep", description="Run a scenario over a grid of keys and seeds, "
                                 "each run in its own folder, with aggregates (sweep.csv, summary.md/.json, plots).")
@@ -52,8 +58,7 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
         print("run-sweep: error: give a scenario or a campaign (see --list)", file=sys.stderr)
         return 2
     try:
-        if args.jobs is not None and args.jobs < 1:
-            raise DezniroError(f"--jobs {args.jobs}: expected 1 or more (leave it out for every CPU)")
+        check_jobs(args.jobs)
         if args.resume and args.out is None:
             raise DezniroError("--resume needs --out: the folder of the sweep to go on with")
         if args.resume and not (args.out / "sweep.json").is_file():
@@ -123,8 +128,7 @@ def tune_main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         spec = spec_from_args(args)
-        if args.jobs is not None and args.jobs < 1:
-            raise DezniroError(f"--jobs {args.jobs}: expected 1 or more (leave it out for every CPU)")
+        check_jobs(args.jobs)
         make_objective(spec)
         backend = make_backend(args.backend, args.jobs or 0, args.address)
     except DezniroError as err:

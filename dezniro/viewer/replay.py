@@ -17,7 +17,6 @@ from dezniro.errors import DezniroError
 from dezniro.viewer.screen import Screen
 
 FRAME_S = 1.0 / 60.0  # wall time between frames sent to the screen [s]
-MAX_RATE = 100.0
 
 
 class ReplayError(DezniroError):
