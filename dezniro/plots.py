@@ -203,6 +203,19 @@ def plot_drive(original: Any, path: NDArray[np.float64], driven: NDArray[np.floa
     return [save(fig, out_dir / "drive.png")]
 
 
+def plot_drive_compare(original: Any, drives: Sequence[tuple[str, NDArray[np.float64]]], out_dir: Path) -> str:
+    """``drive_compare.png``: every driven track on the map, labelled in the order given (fastest first)."""
+    fig, ax = plt.subplots(figsize=(8, 8))
+    _show_map(ax, original)
+    colours = plt.get_cmap("tab10")
+    for i, (label, driven) in enumerate(drives):
+        ax.plot(driven[:, 0], driven[:, 1], "-", color=colours(i % 10), lw=1.6, label=label)
+    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title("every path driven in MuJoCo (fastest first)")
+    fig.tight_layout()
+    return save(fig, out_dir / "drive_compare.png")
+
+
 def plot_coverage(seconds: NDArray[np.float64], region_m: Sequence[float], cell_m: float, out_dir: Path) -> str:
     """``coverage.png``: the region's cells, shaded by how long the sponge's contact patch covered each during
     the strokes; grey cells were never wiped."""

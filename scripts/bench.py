@@ -168,10 +168,13 @@ def bench_controller_cost(name: str) -> dict[str, float]:
     return {"controller_us_per_tick": c * 1e6, "physics_step_us": p * 1e6, "ratio": c / p}
 
 
-def bench_realtime() -> dict[str, dict[str, float]]:
-    """Sim seconds per wall second of every scenario that simulates, headless (planning included for drive)."""
+def bench_realtime(prefix: str = "") -> dict[str, dict[str, float]]:
+    """Sim seconds per wall second of every scenario that simulates (whose name starts with ``prefix``),
+    headless (planning included for drive)."""
     out: dict[str, dict[str, float]] = {}
     for name in scenario_files():
+        if not name.startswith(prefix):
+            continue
         sc = load(name)
         if simulated(sc) is None:
             continue  # no physics
@@ -370,10 +373,23 @@ def print_sweeps(r: dict[str, Any]) -> None:
           f"folder {p['write_folder_s']:.3f} s: {p['total_s']:.3f} s a run in all")
 
 
+def print_drives(loop_section: dict[str, float], realtime: dict[str, dict[str, float]]) -> None:
+    """The drives' real-time factors beside the ceiling raw mj_step sets on the same model."""
+    sc = load("drive-prm")
+    ceiling = sc.params.control_dt_s / (loop_section["raw_mj_step_us_per_tick"] * 1e-6)
+    print(f"drive-prm: our loop {loop_section['ours_us_per_tick']:.0f} µs a tick, raw mj_step "
+          f"{loop_section['raw_mj_step_us_per_tick']:.0f} µs ({loop_section['ratio_vs_mj_step']:.2f}x); physics alone "
+          f"caps a drive at {ceiling:.0f}x real time\n")
+    print("| drive | sim time / wall time | target |")
+    print("|---|---|---|")
+    for name, r in realtime.items():
+        print(f"| {name} | {r['realtime_factor']:.0f}x ({r['sim_s']:.0f} s in {r['wall_s']:.3f} s) | ≥ 80x |")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
-    parser.add_argument("--only", choices=("sweeps",),
+    parser.add_argument("--only", choices=("sweeps", "drives"),
                         help="run one section alone, print it and update that section of --out")
     args = parser.parse_args()
     if args.only == "sweeps":
@@ -382,11 +398,19 @@ def main() -> int:
         write_json_atomic(args.out, {**previous, "sweeps": section})
         print_sweeps(section)
         return 0
+    if args.only == "drives":
+        previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
+        loop_section, realtime = bench_step_loop("drive-prm"), bench_realtime("drive-")
+        write_json_atomic(args.out, {**previous, "step_loop_drive_prm": loop_section,
+                                     "realtime": {**previous.get("realtime", {}), **realtime}})
+        print_drives(loop_section, realtime)
+        return 0
     results = {
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
                    f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
         "step_loop_arm_pid": bench_step_loop("arm-pid"),
         "step_loop_brick_pass": bench_step_loop("brick-pass"),
+        "step_loop_drive_prm": bench_step_loop("drive-prm"),
         "env_arm_pid": bench_env("arm-pid"),
         "env_brick_pass": bench_env("brick-pass"),
         "controller_pinv": bench_controller_cost("velocity-elbow-avoid"),
@@ -432,8 +456,9 @@ def main() -> int:
     rw = results["robustness_wall_demolish"]
     print(f"| wall-demolish robustness (perturbed start) | {rw['succeeded']} / {rw['seeds']} seeds | | | |")
     for name, r in results["realtime"].items():
-        target = {"drive-prm": "none set", "brick-pass": "≥ 20x", "pick-place": "≥ 20x", "wall-demolish": "≥ 10x"}.get(
-            name, "≥ 30x" if name.startswith("velocity") else "≥ 20x" if name.startswith("table-wipe") else "≥ 200x")
+        target = {"brick-pass": "≥ 20x", "pick-place": "≥ 20x", "wall-demolish": "≥ 10x"}.get(
+            name, "≥ 30x" if name.startswith("velocity") else "≥ 20x" if name.startswith("table-wipe")
+            else "≥ 80x" if name.startswith("drive") else "≥ 200x")
         print(f"| {name} headless: sim time / wall time | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | | "
               f"{r['realtime_factor']:.0f}x | {target} |")
     print("\n| wall-demolish, wall of | ours [s per sim s] | raw mj_step, sleeping [s per sim s] | raw, no sleeping "

@@ -25,6 +25,7 @@ KEYS = {
     "arm-gain-sweep": ("arm-gain-sweep", "drive.speed_m_s=1.0", "model.body_mass_kg.ee=30.0", "row_8_q1_itae_rad_s2"),
     "plan": ("plan-prm", "duration_s=10.0", "prm.samples=300", "roadmap_nodes"),
     "drive": ("drive-prm", "model.scene='denir/scene.xml'", "drive.speed_m_s=0.8", "time_to_goal_s"),
+    "drive-compare": ("drive-compare", "duration_s=10.0", "drives.6='drive-rrt-connect'", "drive_7_path_length_m"),
     "manipulate": ("brick-pass", "model.scene='arm3/scene.xml'", "bricks.0.mass_kg=0.25", "peak_torque_left_s1_Nm"),
     "velocity": ("velocity-circle", "goal.target='circle_red'", "reference.radius_m=0.08", "tcp_speed_error_rms_m_s"),
     "torque": ("table-wipe", "goal.target='circle_red'", "force.phases.0.force_n=[0.0, -7.0, -10.0]",

@@ -1,6 +1,7 @@
 """Pure pursuit (Coulter 1992) for a differential-drive base following a polyline path.
 
-Each tick: find the point of the path one lookahead distance L ahead of the closest point; steer on the
+Each tick: find the point of the path one lookahead distance L ahead of the closest point (where the path
+crosses the circle of radius L, so the command is continuous in the pose); steer on the
 arc through it, curvature κ = 2 sin(α) / L with α its bearing in the robot frame; command wheel speeds
 ω_l,r = (v ∓ κ v b / 2) / r. Speed tapers to zero near the goal, and the robot turns on the spot first
 when the lookahead point is far off its heading.
@@ -37,6 +38,7 @@ class PurePursuit:
     def __init__(self, path: NDArray[np.float64], params: PursuitParams, joint: str = "base") -> None:
         self.path = densify(np.asarray(path, dtype=float), 0.05)
         self.params = params
+        self._window = 2 * int(np.ceil(params.lookahead_m / 0.05)) + 50  # path points searched first
         self.joint = joint
         self._progress = 0
 
@@ -62,10 +64,23 @@ class PurePursuit:
         to_goal = float(np.linalg.norm(goal - pos))
         if to_goal <= p.goal_tolerance_m:
             return [0.0, 0.0]
-        ahead = self.path[self._progress :]
-        dist = np.linalg.norm(ahead - pos, axis=1)
-        beyond = np.flatnonzero(dist >= p.lookahead_m)
-        target = ahead[beyond[0]] if beyond.size else goal
+        # The first path point one lookahead away, searched in a window first (the path is dense, so it is
+        # nearly always there), then in the rest: the same point as searching the whole remainder at once.
+        ahead = self.path[self._progress : self._progress + self._window]
+        beyond = np.flatnonzero(np.linalg.norm(ahead - pos, axis=1) >= p.lookahead_m)
+        if not beyond.size and self._progress + self._window < len(self.path):
+            ahead = self.path[self._progress :]
+            beyond = np.flatnonzero(np.linalg.norm(ahead - pos, axis=1) >= p.lookahead_m)
+        if not beyond.size:
+            target = goal
+        elif beyond[0] == 0:
+            target = ahead[0]
+        else:  # where the path's segment into that point crosses the lookahead circle: continuous in the pose
+            a, b = ahead[beyond[0] - 1], ahead[beyond[0]]
+            d, f = b - a, a - pos
+            dd, fd = float(d @ d), float(f @ d)
+            s = (-fd + math.sqrt(max(fd * fd - dd * (float(f @ f) - p.lookahead_m**2), 0.0))) / dd
+            target = a + min(max(s, 0.0), 1.0) * d
         alpha = math.atan2(target[1] - y, target[0] - x) - yaw
         alpha = math.atan2(math.sin(alpha), math.cos(alpha))
         speed = p.speed_m_s * min(1.0, to_goal / (2 * p.lookahead_m))

@@ -24,20 +24,28 @@ def densify(path: NDArray[np.float64], step_m: float) -> NDArray[np.float64]:
     return np.concatenate(out)
 
 
-def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_radius_m: float) -> float:
-    """Smallest gap [m] between the robot's edge and an obstacle cell of the original map along the path.
+def clearance_along(original: OccupancyMap, points: NDArray[np.float64], robot_radius_m: float) -> NDArray[np.float64]:
+    """Gap [m] between the robot's edge and the nearest obstacle cell of the original map at each point.
 
-    Exact point-to-square distances to the nine nearest obstacle cells of every point of the densified
-    path, minus the robot radius. Negative means the robot would overlap an obstacle by that much: a pixel
-    C-space is exact only to about a pixel.
+    Exact point-to-square distances to the nine nearest obstacle cells, minus the robot radius; negative
+    means the robot would overlap an obstacle by that much.
     """
     iy, ix = np.nonzero(original.occupied)
     centres = original.cell_centres(ix, iy)
-    pts = densify(np.asarray(path, dtype=float), original.resolution_m / 4)
-    _, nearest = cKDTree(centres).query(pts, k=9)
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if not len(centres):  # a map without obstacles
+        return np.full(len(pts), np.inf)
+    _, nearest = cKDTree(centres).query(pts, k=min(9, len(centres)))
+    nearest = nearest.reshape(len(pts), -1)
     gap = np.abs(centres[nearest] - pts[:, None, :]) - original.resolution_m / 2
-    dist = np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1)
-    return float(dist.min() - robot_radius_m)
+    return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1) - robot_radius_m)
+
+
+def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_radius_m: float) -> float:
+    """Smallest ``clearance_along`` the path, densified to a quarter cell. A pixel C-space is exact only to
+    about a pixel, so a planned path can come out slightly negative."""
+    pts = densify(np.asarray(path, dtype=float), original.resolution_m / 4)
+    return float(clearance_along(original, pts, robot_radius_m).min())
 
 
 def shortcut(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ from numpy.typing import NDArray
 from dezniro.plan import potential, prm, rrt
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.paths import path_length
+from dezniro.plan.reference import reference_path
 
 Vec2 = tuple[float, float]
 PlanMetrics = dict[str, float | int | bool | str | None]
@@ -78,6 +80,19 @@ class RrtConfig:
 
     step_m: float = field(default=1.0, metadata={"gt": 0.0, "unit": "m"})
     max_iterations: int = field(default=5000, metadata={"min": 1})
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """The near-optimal reference path (dezniro.plan.reference) as a planner: nothing to set."""
+
+
+@dataclass(frozen=True)
+class PathFileConfig:
+    """A path read from a CSV file with a header ``x_m,y_m`` (the ``path.csv`` a plan run writes), absolute or
+    relative to the current folder; it must run from the query's start to its goal."""
+
+    file: str
 
 
 Start = NDArray[np.float64]
@@ -150,13 +165,57 @@ def plan_rrt(c: RrtConfig, cspace: OccupancyMap, start: Start, goal: Start, res:
     return Plan(out.path, metrics, extra=extra)
 
 
+def plan_reference(c: ReferenceConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+                   rng: np.random.Generator) -> Plan:
+    """The reference's grid search and shortcutting: the shortest path we know how to find."""
+    path = reference_path(cspace, start, goal, res)
+    if not len(path):
+        return Plan(np.zeros((0, 2)), {}, "the goal cannot be reached from the start in the C-space",
+                    "free a passage in the map or narrow the robot")
+    return Plan(path, {})
+
+
+def plan_from_file(c: PathFileConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+                   rng: np.random.Generator) -> Plan:
+    """The file's path as it is (read and checked when the scenario is validated: ``read_path_csv``)."""
+    path = read_path_csv(Path(c.file))
+    valid = bool(cspace.segments_free(path[:-1], path[1:], res).all())
+    if not valid:
+        return Plan(np.zeros((0, 2)), {"file_path_valid": False}, "the file's path crosses the C-space's obstacles",
+                    "plan it again on this map and robot, or use another planner")
+    return Plan(path, {"file_path_valid": True})
+
+
+def read_path_csv(path_file: Path) -> NDArray[np.float64]:
+    """A path from ``x_m,y_m`` rows.
+
+    Raises:
+        ValueError: the file cannot be read, has another header, fewer than two points or a non-finite one.
+    """
+    try:
+        lines = path_file.read_text().strip().splitlines()
+    except (OSError, UnicodeDecodeError) as err:
+        raise ValueError(f"cannot read {path_file}: {getattr(err, 'strerror', None) or err}") from None
+    if not lines or lines[0].replace(" ", "") != "x_m,y_m":
+        raise ValueError(f"{path_file}: expected a CSV file with the header 'x_m,y_m'")
+    try:
+        path = np.array([[float(v) for v in line.split(",")] for line in lines[1:]], dtype=float).reshape(-1, 2)
+    except ValueError:
+        raise ValueError(f"{path_file}: expected two numbers [m] per row after the header") from None
+    if len(path) < 2 or not np.isfinite(path).all():
+        raise ValueError(f"{path_file}: expected at least two finite points, got {len(path)}")
+    return path
+
+
 @dataclass(frozen=True)
 class PlannerKind:
-    """A planner: the scenario section holding its configuration, the call, and its own metrics."""
+    """A planner: the scenario section holding its configuration, the call, and its own metrics; a planner
+    with nothing to set has a ``default`` configuration and needs no section."""
 
     section: str
     plan: PlanFn
     metric_names: Callable[[Any], set[str]]
+    default: Any = None
 
 
 PLANNERS: dict[str, PlannerKind] = {
@@ -166,4 +225,6 @@ PLANNERS: dict[str, PlannerKind] = {
     "prm": PlannerKind("prm", plan_prm, lambda c: {"samples_drawn", "samples_accepted", "roadmap_nodes",
                                                     "roadmap_edges"}),
     "rrt-connect": PlannerKind("rrt", plan_rrt, lambda c: {"iterations", "tree_nodes"}),
+    "reference": PlannerKind("reference", plan_reference, lambda c: set(), default=ReferenceConfig()),
+    "path": PlannerKind("path", plan_from_file, lambda c: {"file_path_valid"}),
 }

@@ -109,6 +109,13 @@ def read(path: Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
     return data
 
 
+def beside(source: Path, name: str) -> str:
+    """A scenario another file names: the file of that name beside ``source`` if there is one, else the name
+    as it is (a shipped scenario, or a path)."""
+    here = source.parent / f"{name}.toml"
+    return str(here) if not name.endswith(".toml") and here.is_file() else name
+
+
 def load(name_or_path: str, overrides: Sequence[str], tasks: Mapping[str, TaskKind]) -> Scenario[Any]:
     """Read, override and validate a scenario file against the task it names.
 

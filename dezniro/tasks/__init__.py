@@ -10,6 +10,7 @@ from dezniro.scenario import Scenario
 from dezniro.tasks.arm import ArmTargetsTask
 from dezniro.tasks.base import SimulatedTask, Task
 from dezniro.tasks.drive import DriveTask
+from dezniro.tasks.drive_compare import DriveCompareTask
 from dezniro.tasks.gain_sweep import GainSweepTask
 from dezniro.tasks.manipulate import ManipulateTask
 from dezniro.tasks.plan import PlanTask
@@ -18,7 +19,7 @@ from dezniro.tasks.torque_sweep import TorqueSweepTask
 from dezniro.tasks.velocity import VelocityTask
 
 TASKS: dict[str, Task[Any]] = {
-    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), ManipulateTask(),
+    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), DriveCompareTask(), ManipulateTask(),
                                  VelocityTask(), TorqueTask(), TorqueSweepTask())
 }
 

@@ -15,8 +15,10 @@ from dezniro import plots
 from dezniro.control.groups import GroupedController
 from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
 from dezniro.errors import DezniroError
+from dezniro.metrics import driving
 from dezniro.names import resolve, subtree_geoms
 from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.paths import clearance_along
 from dezniro.plan.planners import Plan
 from dezniro.robots.denir import BASE_ROOT, arm_qpos
 from dezniro.scenario import Scenario
@@ -36,6 +38,7 @@ from dezniro.tasks.base import (
 )
 from dezniro.tasks.plan import (
     PlanParams,
+    check_waypoints_free,
     cspace_of,
     make_plan,
     plan_metric_names,
@@ -45,7 +48,14 @@ from dezniro.tasks.plan import (
 )
 
 DRIVE_METRICS = ("reached_goal", "goal_error_m", "time_to_goal_s", "base_obstacle_contacts", "duration_s",
-                 "driven_length_m")
+                 "driven_length_m", "sharp_turns", "turns", "peak_yaw_rate_rad_s", "driven_min_clearance_m",
+                 "first_contact_s", "stalled", "stall_s", "time_beyond_cruise_s")
+
+
+# The depth [m] DE NIRO's wheels and casters settle into the floor's soft contacts at rest (measured: 0.12 mm).
+# The base starts there: started exactly touching, whether a wheel's contact exists in the first step hangs on
+# rounding, and a difference of 1e-9 in the start pose spun the wheels up to 10 or 14 rad/s in the first tick.
+REST_SINK_M = 1.2e-4
 
 
 @dataclass(frozen=True)
@@ -78,6 +88,7 @@ class DriveTask:
     def validate(self, scenario: Scenario[DriveParams]) -> None:
         p = scenario.params
         validate_plan(p, scenario.source, p.drive.safety_margin_m)
+        check_waypoints_free(p, scenario.source, p.drive.safety_margin_m)
         world, _ = arena.build(cspace_of(p, scenario.source)[0])
         compile_checked(world.spec, scenario, p.control_dt_s)
 
@@ -104,7 +115,7 @@ class DriveTask:
         root = model.body(BASE_ROOT).jntadr[0]
         qadr = int(model.jnt_qposadr[root])
         start_qpos = arm_qpos(model, model.qpos0, "tucked")
-        start_qpos[qadr:qadr + 2] = [float(path[0][0]), float(path[0][1])]
+        start_qpos[qadr:qadr + 3] = [float(path[0][0]), float(path[0][1]), -REST_SINK_M]
         start_qpos[qadr + 3:qadr + 7] = [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
@@ -127,22 +138,58 @@ class DriveTask:
                      extra={"plan": plan, "grid": grid})
 
     def measure(self, scenario: Scenario[DriveParams], setup: Setup, arrays: Arrays) -> Metrics:
-        """The drive's metrics from the log, with the plan's."""
+        """The drive's metrics from the log (the base's pose and MuJoCo's contacts), with the plan's."""
         p = scenario.params
         plan: Plan = setup.extra["plan"]
+        grid: OccupancyMap = setup.extra["grid"]
+        t = arrays["time"]
         pos = arrays["pos/base/center"][:, :2]
         dist = np.linalg.norm(pos - np.array(p.query.goal_m), axis=1)
-        inside = np.flatnonzero(dist <= p.drive.goal_tolerance_m)
+        at_goal = dist <= p.drive.goal_tolerance_m
+        inside = np.flatnonzero(at_goal)
         arrays["target/path"] = plan.path
+        yaw = driving.yaw_of(arrays["quat/base/center"])
+        turns = driving.turns(t, yaw)
+        rate = driving.yaw_rate(t, yaw)
+        contacts = arrays["contacts/base_obstacle"]
+        touched = np.flatnonzero(contacts > 0)
+        stall = driving.first_stall(t, pos, at_goal)
+        clearance = clearance_along(grid, pos, p.robot.width_m / 2)
+        steps = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+        # The time a drive took beyond covering its own track at cruise speed: what turning and slowing cost.
+        beyond = float(t[inside[0]] - steps[: inside[0]].sum() / p.drive.speed_m_s) if inside.size else None
         return {
             **plan.metrics,
             "reached_goal": bool(inside.size),
             "goal_error_m": float(dist[-1]),
-            "time_to_goal_s": round(float(arrays["time"][inside[0]]), 9) if inside.size else None,
-            "base_obstacle_contacts": int(arrays["contacts/base_obstacle"].max()),
-            "duration_s": round(float(arrays["time"][-1]), 9),
-            "driven_length_m": float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()),
+            "time_to_goal_s": round(float(t[inside[0]]), 9) if inside.size else None,
+            "base_obstacle_contacts": int(contacts.max()),
+            "duration_s": round(float(t[-1]), 9),
+            "driven_length_m": float(steps.sum()),
+            "time_beyond_cruise_s": beyond,
+            "sharp_turns": turns.sharper_than(driving.SHARP_TURN_RAD),
+            "turns": len(turns.change_rad),
+            "peak_yaw_rate_rad_s": float(np.abs(rate).max()) if rate.size else 0.0,
+            "driven_min_clearance_m": float(clearance.min()),
+            "first_contact_s": round(float(t[touched[0]]), 9) if touched.size else None,
+            "stalled": stall is not None,
+            "stall_s": round(stall.time_s, 9) if stall is not None else None,
         }
+
+    @staticmethod
+    def where(metrics: Metrics, arrays: Arrays) -> str | None:
+        """Where a drive went wrong (the first contact with an obstacle, or the stall), for the failure's reason."""
+        t, pos = arrays["time"], arrays["pos/base/center"]
+        out = []
+        if metrics["first_contact_s"] is not None:
+            i = int(np.argmin(np.abs(t - float(metrics["first_contact_s"]))))  # type: ignore[arg-type]
+            out.append(f"the robot touched an obstacle at t = {t[i]:.2f} s with its base at "
+                       f"({pos[i, 0]:.2f}, {pos[i, 1]:.2f}) m")
+        if metrics["stalled"]:
+            i = int(np.argmin(np.abs(t - float(metrics["stall_s"]))))  # type: ignore[arg-type]
+            out.append(f"the base stalled at ({pos[i, 0]:.2f}, {pos[i, 1]:.2f}) m from t = {t[i]:.2f} s "
+                       f"(it moved less than {driving.STALL_DISTANCE_M:g} m in {driving.STALL_WINDOW_S:g} s)")
+        return "; ".join(out) or None
 
     def run(self, scenario: Scenario[DriveParams], ctx: RunContext) -> TaskResult:
         p = scenario.params
@@ -160,10 +207,12 @@ class DriveTask:
             write_path_csv(ctx.out_dir / "path.csv", plan.path)
             files.append("path.csv")
             files += plots.plot_drive(original, plan.path, arrays["pos/base/center"][:, :2], ctx.out_dir)
-        drove = (f"; drove it: goal reached at {m['time_to_goal_s']} s, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
+        reached = f"goal reached at {m['time_to_goal_s']} s" if m["reached_goal"] else "goal not reached"
+        drove = (f"; drove it: {reached}, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
+                 f"{m['sharp_turns']} turns sharper than 30°, driven clearance {float(m['driven_min_clearance_m']):+.3f} m, "  # type: ignore[arg-type]
                  f"{m['base_obstacle_contacts']} base-obstacle contacts")
         return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=plan_summary(m) + drove,
-                          sim_time_s=p.duration_s)
+                          hint=self.where(m, arrays), sim_time_s=p.duration_s)
 
 
 def path_markers(path: NDArray[np.float64]) -> list[Marker]:

@@ -22,7 +22,17 @@ from dezniro.io import write_text_atomic
 from dezniro.paths import ASSETS_DIR
 from dezniro.plan.grid import Footprint, OccupancyMap, dilate, load_map
 from dezniro.plan.paths import min_clearance_m, path_length, shortcut
-from dezniro.plan.planners import PLANNERS, Plan, PotentialConfig, PrmConfig, RrtConfig, WaypointsConfig
+from dezniro.plan.planners import (
+    PLANNERS,
+    PathFileConfig,
+    Plan,
+    PotentialConfig,
+    PrmConfig,
+    ReferenceConfig,
+    RrtConfig,
+    WaypointsConfig,
+    read_path_csv,
+)
 from dezniro.plan.reference import reference_length_m
 from dezniro.scenario import Scenario
 from dezniro.tasks.base import Metrics, RunContext, TaskResult
@@ -59,7 +69,7 @@ class QueryConfig:
 class PlannerConfig:
     """Which planner, the resolution edges are checked at, and whether to shortcut the result."""
 
-    kind: Literal["waypoints", "potential", "prm", "rrt-connect"]
+    kind: Literal["waypoints", "potential", "prm", "rrt-connect", "reference", "path"]
     edge_resolution_m: float = field(default=0.0625, metadata={"gt": 0.0, "unit": "m"})
     smooth: bool = False
 
@@ -76,6 +86,8 @@ class PlanParams:
     potential: PotentialConfig | None = None
     prm: PrmConfig | None = None
     rrt: RrtConfig | None = None
+    reference: ReferenceConfig | None = None
+    path: PathFileConfig | None = None
 
 
 def map_path(config: MapConfig) -> Path:
@@ -85,8 +97,9 @@ def map_path(config: MapConfig) -> Path:
 
 
 def planner_config(p: PlanParams) -> Any:
-    """The selected planner's own section."""
-    return getattr(p, PLANNERS[p.planner.kind].section)
+    """The selected planner's own section (or its default, for a planner with nothing to set)."""
+    kind = PLANNERS[p.planner.kind]
+    return getattr(p, kind.section) or kind.default
 
 
 def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, OccupancyMap]:
@@ -116,7 +129,7 @@ def write_path_csv(path_file: Path, path: NDArray[np.float64]) -> None:
 def validate_plan(p: PlanParams, src: Path, margin_m: float) -> None:
     """The selected planner's section exists; start and goal are free in the C-space."""
     section = PLANNERS[p.planner.kind].section
-    if getattr(p, section) is None:
+    if planner_config(p) is None:
         raise ScenarioError(f"{src}: key '{section}': missing; planner.kind = '{p.planner.kind}' needs it")
     _, cspace = cspace_of(p, src, margin_m)
     what = f"{p.robot.width_m + 2 * margin_m:g} m {p.robot.footprint}"
@@ -125,6 +138,47 @@ def validate_plan(p: PlanParams, src: Path, margin_m: float) -> None:
             raise ScenarioError(
                 f"{src}: key '{key}': ({point[0]:g}, {point[1]:g}) m lies inside an obstacle of the C-space "
                 f"(the map dilated for a {what} robot); choose a free point"
+            )
+    if p.planner.kind == "path":
+        check_path_file(p, src, cspace, what)
+
+
+def check_path_file(p: PlanParams, src: Path, cspace: OccupancyMap, what: str) -> None:
+    """A path file reads, runs from the query's start to its goal (within half a map cell), and every point
+    of it is free in the C-space."""
+    assert p.path is not None
+    try:
+        path = read_path_csv(Path(p.path.file))
+    except ValueError as err:
+        raise ScenarioError(f"{src}: key 'path.file': {err}") from None
+    tol = p.map.resolution_m_per_px / 2
+    for which, end, key, point in (("start", path[0], "query.start_m", p.query.start_m),
+                                   ("end", path[-1], "query.goal_m", p.query.goal_m)):
+        if np.linalg.norm(end - np.array(point)) > tol:
+            raise ScenarioError(
+                f"{src}: key 'path.file': the path must {which} at {key} = ({point[0]:g}, {point[1]:g}) m "
+                f"(within {tol:g} m), but its {which} is ({end[0]:g}, {end[1]:g}) m"
+            )
+    inside = np.flatnonzero(cspace.is_occupied(path))
+    if inside.size:
+        x, y = path[inside[0]]
+        raise ScenarioError(f"{src}: key 'path.file': point {inside[0] + 1} ({x:g}, {y:g}) m lies inside an "
+                            f"obstacle of the C-space (the map dilated for a {what} robot)")
+
+
+def check_waypoints_free(p: PlanParams, src: Path, margin_m: float) -> None:
+    """Every hand waypoint lies in the free C-space (a drive has nothing to follow otherwise)."""
+    if p.planner.kind != "waypoints" or p.waypoints is None:
+        return
+    _, cspace = cspace_of(p, src, margin_m)
+    what = f"{p.robot.width_m + 2 * margin_m:g} m {p.robot.footprint}"
+    for i, points in enumerate(p.waypoints.sets):
+        inside = np.flatnonzero(cspace.is_occupied(np.array(points, dtype=float).reshape(-1, 2)))
+        if inside.size:
+            x, y = points[inside[0]]
+            raise ScenarioError(
+                f"{src}: key 'waypoints.sets[{i}][{inside[0]}]': ({x:g}, {y:g}) m lies inside an obstacle of the "
+                f"C-space (the map dilated for a {what} robot); move it to a free point"
             )
 
 

@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 from dezniro.errors import DezniroError, ScenarioError
 from dezniro.io import write_text_atomic
-from dezniro.scenario import Scenario
+from dezniro.scenario import Scenario, beside
 from dezniro.scenario import load as load_scenario
 from dezniro.tasks.base import HEADLESS, Metrics, RunContext, TaskResult
 from dezniro.tasks.torque import TorqueParams, TorqueTask
@@ -51,10 +51,7 @@ class TorqueSweepParams:
 
 def row_scenario(scenario: Scenario[TorqueSweepParams], row: SweepRow) -> Scenario[TorqueParams]:
     """The row's scenario: the base file with the row's overrides, loaded and validated as a torque scenario."""
-    base = scenario.params.base
-    beside = scenario.source.parent / f"{base}.toml"  # a name: the file beside the sweep's, else a shipped one
-    path = str(beside) if not base.endswith(".toml") and beside.is_file() else base
-    return load_scenario(path, row.set, {TorqueTask.name: TorqueTask()})
+    return load_scenario(beside(scenario.source, scenario.params.base), row.set, {TorqueTask.name: TorqueTask()})
 
 
 def _run_row(row: Scenario[TorqueParams]) -> Metrics:
