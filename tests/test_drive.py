@@ -215,7 +215,8 @@ def test_compare_ranks_by_time_and_judges_a_claim_either_way(tmp_path):
     assert m["claim_1_agrees"] is True and m["claim_2_agrees"] is False
     assert m["claim_1_margin_s"] == pytest.approx(m["drive_1_time_to_goal_s"] - m["drive_2_time_to_goal_s"])
     assert (m["claims_agreeing"], m["claims_disagreeing"]) == (1, 1)
-    assert m["claim_1_from_turning_s"] == pytest.approx(m["drive_1_time_beyond_cruise_s"] - m["drive_2_time_beyond_cruise_s"])
+    beyond = m["drive_1_time_beyond_cruise_s"] - m["drive_2_time_beyond_cruise_s"]
+    assert m["claim_1_from_turning_s"] == pytest.approx(beyond)
     assert m["claim_2_from_turning_s"] == pytest.approx(-m["claim_1_from_turning_s"])
     table = (out / "drive_compare.md").read_text()
     assert table.index("`drive-waypoints-2`") < table.index("`drive-waypoints-1`") and "**disagrees**" in table

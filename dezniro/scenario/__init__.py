@@ -4,5 +4,6 @@ from dezniro.scenario.files import TaskKind, beside, describe, find, load, scena
 from dezniro.scenario.schema import CiConfig, Common, Criterion, Expect, Scenario, with_duration
 from dezniro.scenario.validate import from_dict
 
-__all__ = ["CiConfig", "Common", "Criterion", "Expect", "Scenario", "TaskKind", "beside", "describe", "find", "from_dict",
+__all__ = ["CiConfig", "Common", "Criterion", "Expect", "Scenario", "TaskKind", "beside", "describe", "find",
+           "from_dict",
            "load", "scenario_files", "with_duration"]

@@ -19,8 +19,8 @@ from dezniro.tasks.torque_sweep import TorqueSweepTask
 from dezniro.tasks.velocity import VelocityTask
 
 TASKS: dict[str, Task[Any]] = {
-    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), DriveCompareTask(), ManipulateTask(),
-                                 VelocityTask(), TorqueTask(), TorqueSweepTask())
+    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), DriveCompareTask(),
+                                 ManipulateTask(), VelocityTask(), TorqueTask(), TorqueSweepTask())
 }
 
 

@@ -209,7 +209,8 @@ class DriveTask:
             files += plots.plot_drive(original, plan.path, arrays["pos/base/center"][:, :2], ctx.out_dir)
         reached = f"goal reached at {m['time_to_goal_s']} s" if m["reached_goal"] else "goal not reached"
         drove = (f"; drove it: {reached}, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
-                 f"{m['sharp_turns']} turns sharper than 30°, driven clearance {float(m['driven_min_clearance_m']):+.3f} m, "  # type: ignore[arg-type]
+                 f"{m['sharp_turns']} turns sharper than 30°, "
+                 f"driven clearance {float(m['driven_min_clearance_m']):+.3f} m, "  # type: ignore[arg-type]
                  f"{m['base_obstacle_contacts']} base-obstacle contacts")
         return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=plan_summary(m) + drove,
                           hint=self.where(m, arrays), sim_time_s=p.duration_s)

@@ -30,8 +30,8 @@ from dezniro.workers.backends import LocalBackend, available_cpus
 
 # What the table shows of each drive, and the per-drive metrics (``drive_<i>_<name>``).
 DRIVE_METRICS = ("path_found", "path_length_m", "driven_length_m", "time_to_goal_s", "time_beyond_cruise_s",
-                 "sharp_turns", "peak_yaw_rate_rad_s", "driven_min_clearance_m", "base_obstacle_contacts", "goal_error_m",
-                 "reached_goal")
+                 "sharp_turns", "peak_yaw_rate_rad_s", "driven_min_clearance_m", "base_obstacle_contacts",
+                 "goal_error_m", "reached_goal")
 
 
 @dataclass(frozen=True)
@@ -201,7 +201,8 @@ def write_tables(ctx: RunContext, names: list[str], results: list[Driven], order
         writer.writerow([rank, names[i], *(m.get(k) for k in DRIVE_METRICS), results[i].reason or ""])
         md.append(f"| {rank} | `{names[i]}` | {_fmt(m.get('path_length_m'))} | {_fmt(m.get('driven_length_m'))} "
                   f"| {_fmt(m.get('time_to_goal_s')) if m.get('reached_goal') else 'not reached'} "
-                  f"| {_fmt(m.get('time_beyond_cruise_s'))} | {_fmt(m.get('sharp_turns'))} | {_fmt(m.get('peak_yaw_rate_rad_s'))} "
+                  f"| {_fmt(m.get('time_beyond_cruise_s'))} | {_fmt(m.get('sharp_turns'))} "
+                  f"| {_fmt(m.get('peak_yaw_rate_rad_s'))} "
                   f"| {_fmt(m.get('driven_min_clearance_m'), 3)} | {_fmt(m.get('base_obstacle_contacts'))} "
                   f"| {_fmt(m.get('goal_error_m'), 3)} |")
     if claims:
