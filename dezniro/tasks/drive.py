@@ -38,8 +38,6 @@ from dezniro.tasks.base import (
 )
 from dezniro.tasks.plan import (
     PlanParams,
-    check_waypoints_free,
-    cspace_of,
     make_plan,
     plan_metric_names,
     plan_summary,
@@ -87,9 +85,8 @@ class DriveTask:
 
     def validate(self, scenario: Scenario[DriveParams]) -> None:
         p = scenario.params
-        validate_plan(p, scenario.source, p.drive.safety_margin_m)
-        check_waypoints_free(p, scenario.source, p.drive.safety_margin_m)
-        world, _ = arena.build(cspace_of(p, scenario.source)[0])
+        original = validate_plan(p, scenario.source, p.drive.safety_margin_m, waypoints_free=True)
+        world, _ = arena.build(original)
         compile_checked(world.spec, scenario, p.control_dt_s)
 
     def metric_names(self, scenario: Scenario[DriveParams]) -> set[str]:

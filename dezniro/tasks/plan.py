@@ -126,12 +126,13 @@ def write_path_csv(path_file: Path, path: NDArray[np.float64]) -> None:
     write_text_atomic(path_file, "\n".join(lines) + "\n")
 
 
-def validate_plan(p: PlanParams, src: Path, margin_m: float) -> None:
-    """The selected planner's section exists; start and goal are free in the C-space."""
+def validate_plan(p: PlanParams, src: Path, margin_m: float, waypoints_free: bool = False) -> OccupancyMap:
+    """The selected planner's section exists; start and goal (and, with ``waypoints_free``, every hand waypoint:
+    a drive has nothing to follow otherwise) are free in the C-space. Returns the map."""
     section = PLANNERS[p.planner.kind].section
     if planner_config(p) is None:
         raise ScenarioError(f"{src}: key '{section}': missing; planner.kind = '{p.planner.kind}' needs it")
-    _, cspace = cspace_of(p, src, margin_m)
+    original, cspace = cspace_of(p, src, margin_m)
     what = f"{p.robot.width_m + 2 * margin_m:g} m {p.robot.footprint}"
     for key, point in (("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m)):
         if cspace.is_occupied(np.array([point]))[0]:
@@ -141,6 +142,9 @@ def validate_plan(p: PlanParams, src: Path, margin_m: float) -> None:
             )
     if p.planner.kind == "path":
         check_path_file(p, src, cspace, what)
+    if waypoints_free and p.planner.kind == "waypoints" and p.waypoints is not None:
+        check_waypoints_free(p.waypoints, src, cspace, what)
+    return original
 
 
 def check_path_file(p: PlanParams, src: Path, cspace: OccupancyMap, what: str) -> None:
@@ -166,13 +170,9 @@ def check_path_file(p: PlanParams, src: Path, cspace: OccupancyMap, what: str) -
                             f"obstacle of the C-space (the map dilated for a {what} robot)")
 
 
-def check_waypoints_free(p: PlanParams, src: Path, margin_m: float) -> None:
-    """Every hand waypoint lies in the free C-space (a drive has nothing to follow otherwise)."""
-    if p.planner.kind != "waypoints" or p.waypoints is None:
-        return
-    _, cspace = cspace_of(p, src, margin_m)
-    what = f"{p.robot.width_m + 2 * margin_m:g} m {p.robot.footprint}"
-    for i, points in enumerate(p.waypoints.sets):
+def check_waypoints_free(waypoints: WaypointsConfig, src: Path, cspace: OccupancyMap, what: str) -> None:
+    """Every hand waypoint lies in the free C-space."""
+    for i, points in enumerate(waypoints.sets):
         inside = np.flatnonzero(cspace.is_occupied(np.array(points, dtype=float).reshape(-1, 2)))
         if inside.size:
             x, y = points[inside[0]]
