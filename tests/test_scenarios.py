@@ -1,7 +1,10 @@
 """CI regression: every scenario in scenarios/ runs headless and meets the criteria in its own file."""
 
+import csv
 import dataclasses
+import io
 import json
+import re
 
 import numpy as np
 import pytest
@@ -53,14 +56,59 @@ def test_feedforward_beats_the_retuned_pid(tmp_path):
 
 def test_gain_sweep_outputs(tmp_path):
     runner.execute(load("arm-gain-sweep"), tmp_path, video=False)
-    lines = (tmp_path / "gain_sweep.csv").read_text().strip().splitlines()
-    assert len(lines) == 1 + 8 * 3
+    rows = 10  # the lab's 8 and the 2 its text adds
+    lines = list(csv.DictReader(io.StringIO((tmp_path / "gain_sweep.csv").read_text())))
+    assert len(lines) == rows * 3
     table = (tmp_path / "gain_sweep.md").read_text()
-    assert table.count("\n") == 2 + 8 * 3 and "500/0/750" in table
+    summary = [line for line in table.splitlines() if re.match(r"\| \d+ \| [^|]+ \| [^|]+ \| [^|]+ \| [^|]+ \|$", line)]
+    assert len(summary) == rows
     for joint in ("q0", "q1", "q2"):
         assert (tmp_path / f"sweep_{joint}.png").stat().st_size > 0
-    # Kd = 0 leaves the joints undamped (there is no joint friction in the model): MuJoCo says oscillatory.
-    assert "| 10/0/0 | q1 | " in table and "oscillatory" in table.split("| 10/0/0 | q1 |")[1].split("\n")[0]
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    # Each row's agreement in the table is the metric's, and both follow from the classes in the CSV.
+    for i, line in enumerate(summary, start=1):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        first = lines[3 * (i - 1)]
+        mujoco = {c.replace("-", " ") for c in first["mujoco_classes"].split()}
+        agrees = first["lab_class"] in mujoco
+        assert m[f"row_{i}_agrees_with_lab"] is agrees, (i, first["lab_class"], mujoco)
+        assert cells[4] == ("yes" if agrees else "**no**")
+    assert m["rows_agreeing"] + m["rows_disagreeing"] == rows
+    # Kd = 0 leaves the joints undamped (there is no joint friction in the model): oscillatory, never settled,
+    # and its loop energy conserved within a few % by the symplectic step, so it is not called unstable.
+    assert "oscillatory" in summary[0].split("|")[4] and not m["row_1_q1_settled"]
+    assert m["row_3_energy_growth"] < 0.05 and m["row_3_unstable"] is False
+    # A PD row with damping only loses energy.
+    assert m["row_8_energy_growth"] < 1e-9
+    # Rows with an integral are not judged by the PD's energy.
+    assert m["row_10_energy_growth"] is None
+
+
+def test_payload_sweep_rows_are_the_labs_table_4(tmp_path):
+    """All four rows of the lab's Table 4 with per-joint gains; the unloaded gains cannot hold the payload
+    (the joint ends short by most of its step), the Kd = 0 row oscillates, the retuned row is stable."""
+    report = runner.execute(load("arm-payload-sweep"), tmp_path, video=False)
+    assert report.exit_code == 0, report.metrics.get("reason")
+    m = report.metrics
+    assert m["rows"] == 4
+    assert m["row_1_q1_steady_state_error_rad"] > 0.5  # 30 kg against Kp = 500: most of a 1.14 rad step short
+    assert m["row_1_agrees_with_lab"] and m["row_2_agrees_with_lab"]
+    assert m["row_4_unstable"] is False and m["row_4_q1_settled"] and m["row_4_q2_settled"]
+    table = (tmp_path / "gain_sweep.md").read_text()
+    assert "| 1 | 500/750, 500/750, 500/750 | insufficient torque to reach desired positions" in table
+    assert "| 4 | 500/750, 30500/2600, 15000/1300 |" in table
+    gains = np.load(tmp_path / "trajectory.npz")["gains"]
+    assert gains.shape == (4, 3, 3) and gains[3, 2].tolist() == [750.0, 2600.0, 1300.0]  # row 4's kd per joint
+
+
+def test_payload_holding_torque_matches_the_labs_estimate(tmp_path):
+    """The lab's hand estimate: holding 30 kg at [2, 0, 1] takes 0.5(0.5 g) + 1.5(0.5 g) + 2(30 g) on q1."""
+    report = runner.execute(load("arm-payload-tuned"), tmp_path, video=False)
+    g = 9.81
+    estimate = 0.5 * (0.5 * g) + 1.5 * (0.5 * g) + 2 * (30 * g) + 2 * (0.01 * g)  # the 10 g tool too
+    assert report.metrics["target_1_hold_torque_q1_Nm"] == pytest.approx(estimate, rel=2e-3)
+    # q2 carries the forearm and the payload: 0.5 (0.5 g) + 1 (30 g)
+    assert report.metrics["target_1_hold_torque_q2_Nm"] == pytest.approx(0.5 * 0.5 * g + 30.01 * g, rel=2e-3)
 
 
 def test_same_seed_same_metrics_to_the_bit(run_twice):

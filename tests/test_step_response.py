@@ -1,11 +1,15 @@
 """Step-response measures against the closed forms of a second-order system."""
 
 import math
+import re
+import shutil
 
+import mujoco
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
-from dezniro.metrics.step_response import measure
+from dezniro.metrics.step_response import StepResponse, energy_growth, loop_energy, measure, row_classes
 
 
 def second_order(zeta, wn, t):
@@ -51,3 +55,97 @@ def test_sustained_oscillation():
     r = measure(t, 1 - np.cos(3 * t), 1.0)
     assert not r.settled and r.settling_time_s is None
     assert r.verdict().startswith("oscillatory, not settled")
+
+
+# ---- a gain row's classes, and the loop energy that tells an unstable row from an oscillating one ----
+
+def response(**kw):
+    base = dict(step_rad=1.0, final_rad=1.0, overshoot_pct=1.0, rise_time_s=0.5, settling_time_s=1.0,
+                steady_state_error_rad=0.0, itae_rad_s2=0.1, settled=True, tail_swing=0.0)
+    base.update(kw)
+    return StepResponse(**base)
+
+
+@pytest.mark.parametrize("kw, expected", [
+    ({}, ("good",)),
+    ({"overshoot_pct": 10.0}, ("underdamped",)),
+    ({"overshoot_pct": 40.0}, ("oscillatory",)),
+    ({"settled": False, "tail_swing": 0.5, "settling_time_s": None}, ("oscillatory",)),
+    ({"steady_state_error_rad": 0.05, "final_rad": 0.95}, ("droops",)),
+    ({"steady_state_error_rad": 0.6, "final_rad": 0.4}, ("insufficient torque",)),
+    ({"settling_time_s": 3.0}, ("slow",)),
+    ({"settled": False, "tail_swing": 0.01, "settling_time_s": None}, ("slow",)),  # still creeping in
+    ({"final_rad": math.nan}, ("unstable",)),
+])
+def test_row_classes_of_one_joint(kw, expected):
+    assert row_classes([response(**kw)], slow_s=2.0) == expected
+
+
+def test_row_classes_are_the_union_over_joints_worst_first():
+    joints = [response(overshoot_pct=10.0), response(settling_time_s=3.0), response()]
+    assert row_classes(joints, slow_s=2.0) == ("underdamped", "slow")
+    assert row_classes(joints, slow_s=2.0, energy_grows=True)[0] == "unstable"
+    assert row_classes(joints, slow_s=2.0, diverged=True) == ("unstable",)
+
+
+def test_energy_growth_is_the_largest_rise_over_the_running_minimum():
+    v = np.array([10.0, 6.0, 4.0, 5.0, 3.0, 3.5])  # falls by 7 overall; rises by 1 (4 -> 5) at most
+    assert energy_growth(v, v_goal=0.0) == pytest.approx(1.0 / 10.0)
+    assert energy_growth(np.array([5.0, 4.0, 3.0]), v_goal=1.0) == 0.0
+    assert energy_growth(np.array([5.0, math.inf]), v_goal=0.0) == math.inf
+
+
+@pytest.fixture(scope="module")
+def arm():
+    from dezniro.scenes.asset import ModelConfig, build_spec
+    return build_spec(ModelConfig("arm3/scene.xml")).compile()
+
+
+def test_loop_energy_against_hand_computed_gravity_and_kinetic_energy(arm):
+    """At home (the arm straight out along x) spinning about the base at 1 rad/s: V = m g z summed over the
+    bodies + ½ I_z ω², with I_z by the parallel-axis theorem from the model file's numbers."""
+    g = 9.81
+    potential = g * (5.0 * 0.5 + 0.5 * 1.0 + 0.5 * 1.0 + 0.01 * 1.0)  # column, link1, link2, tool
+    armature = 2.0
+    i_z = 0.025 + armature + (0.0417 + 0.5 * 0.5**2) + (0.0417 + 0.5 * 1.5**2) + (1e-5 + 0.01 * 2.0**2)
+    v = loop_energy(arm, np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), [0.0, 0.0, 0.0], np.zeros(3), [1.0] * 3)
+    assert v[0] == pytest.approx(potential + 0.5 * i_z, rel=1e-6)
+    assert not arm.opt.enableflags & mujoco.mjtEnableBit.mjENBL_ENERGY  # the caller's model is left as it was
+
+
+def test_loop_energy_spring_is_the_integral_of_the_saturated_torque(arm):
+    kp, limit = [500.0, 30500.0, 0.0], [300.0, 1000.0, 500.0]
+    goal = np.array([0.9, 0.1, 0.4])
+    q = np.zeros((1, 3))
+    rest = loop_energy(arm, q, np.zeros((1, 3)), [0.0] * 3, goal, limit)[0]
+    spring = loop_energy(arm, q, np.zeros((1, 3)), kp, goal, limit)[0] - rest
+    expected = sum(quad(lambda x, k=k, lim=lim: min(k * x, lim), 0.0, e)[0] for k, lim, e in zip(kp, limit, goal))
+    assert spring == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_pd_loop_only_loses_energy_and_a_diverging_row_is_a_result(tmp_path, monkeypatch):
+    """Physics: the lab's 500/0/750 row never gains loop energy. The same row on an arm without the motors'
+    armature or torque limits is past the explicit controller's limit Kd·Δt/I < 2 (I ≈ 0.18 kg·m² on q2):
+    it diverges, and the sweep records that as the row's result (unstable, when) instead of crashing."""
+    from dezniro.scenes import asset
+    from dezniro.tasks import load
+    from dezniro.tasks.gain_sweep import _run_row, row_scenario
+
+    sweep = load("arm-gain-sweep", ["duration_s=2.0"])
+    row = sweep.params.sweep.rows[7]
+    arrays = _run_row(row_scenario(sweep, row))
+    assert float(arrays["energy_growth"]) < 1e-9
+    assert np.all(np.diff(arrays["energy_j"]) <= 1e-9 * arrays["energy_j"][0])
+
+    bare = tmp_path / "arm3"
+    shutil.copytree(asset.ASSETS_DIR / "arm3", bare)
+    part = (bare / "part.xml").read_text().replace('armature="2.0"', 'armature="0"')
+    part = re.sub(r' ctrlrange="[^"]*" forcerange="[^"]*"', "", part)
+    (bare / "part.xml").write_text(part)
+    monkeypatch.setattr(asset, "ASSETS_DIR", tmp_path)
+    arrays = _run_row(row_scenario(sweep, row))
+    diverged_s = float(arrays["diverged_s"])
+    assert 0.0 < diverged_s < 2.0
+    assert len(arrays["time"]) == round(2.0 / 0.002) + 1 and np.all(np.isfinite(arrays["qpos"]))
+    measured = [measure(arrays["time"], arrays["qpos"][:, j], float(arrays["target/q_ref"][-1, j])) for j in range(3)]
+    assert row_classes(measured, 2.0, diverged=True) == ("unstable",)

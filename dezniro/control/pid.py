@@ -9,6 +9,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+# The largest gains a scenario may set. The lab's strongest joint motor gives 1000 N·m, so a gain of 1e6
+# saturates it at 1 mrad (Kp), 1 mrad/s (Kd) or 1 mrad·s (Ki) of error: anything larger is a typo, not a gain.
+MAX_KP = 1e6  # N·m/rad
+MAX_KI = 1e6  # N·m/(rad·s)
+MAX_KD = 1e6  # N·m·s/rad
+
 
 @dataclass(frozen=True)
 class PidGains:

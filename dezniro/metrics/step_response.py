@@ -15,8 +15,11 @@ moves does not produce a huge overshoot from a tiny denominator:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal, get_args
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -31,6 +34,18 @@ UNDERDAMPED_MAX_PCT = 25.0
 SSE_FRACTION = 0.02
 # Still moving: the last 10 % of the window leaves the settling band.
 STILL_MOVING_FRACTION = 0.10
+# A joint that ends short of its target by more than this fraction of the step does not reach it.
+INSUFFICIENT_FRACTION = 0.25
+# A PD loop holding a step reference never gains energy: V = kinetic + gravity + ½ Σ Kp e² has dV/dt =
+# −q̇ᵀ Kd q̇ ≤ 0 (an undamped P loop keeps V constant and oscillates for ever; MuJoCo's symplectic step keeps
+# it within a few %: 3.6 % measured for the lab's undamped 100/0/0). A PD row whose V rises more than this
+# fraction of the step's energy above its lowest so far has been pumped by its controller: unstable. (An
+# integral term adds energy by design, so the test is for PD rows; an unstable loop grows far beyond this.)
+ENERGY_GROWTH = 0.10
+
+# The classes a gain row is judged in, from the lab's words (its tables' verdicts) and from MuJoCo's measures.
+RowClass = Literal["unstable", "oscillatory", "underdamped", "insufficient torque", "droops", "slow", "good"]
+ROW_CLASSES: tuple[str, ...] = get_args(RowClass)
 
 
 @dataclass(frozen=True)
@@ -105,3 +120,80 @@ def measure(t: NDArray[np.float64], y: NDArray[np.float64], target: float) -> St
     settled = bool(np.all(np.abs(yn[tail:] - fn) <= SETTLING_BAND))
     swing = float(np.ptp(yn[tail:]))
     return StepResponse(step, y_f, overshoot, rise, settling, sse, itae, settled, swing)
+
+
+def loop_energy(
+    model: mujoco.MjModel, qpos: NDArray[np.float64], qvel: NDArray[np.float64], kp: Sequence[float],
+    q_goal: NDArray[np.float64], torque_limit: Sequence[float],
+) -> NDArray[np.float64]:
+    """V(t) [J] of a joint PD loop holding ``q_goal``: MuJoCo's kinetic energy (armature included) and
+    gravitational potential energy at every logged state, plus the controller's spring energy: ∫ sat(Kp e) de
+    per joint, ½ Kp e² while Kp e is within the motor's ``torque_limit`` and linear in e beyond it (the
+    saturated spring is what the joint feels)."""
+    flags = model.opt.enableflags
+    model.opt.enableflags = flags | mujoco.mjtEnableBit.mjENBL_ENERGY
+    data = mujoco.MjData(model)
+    kinetic_and_gravity = np.empty(len(qpos))
+    try:
+        for i, (q, v) in enumerate(zip(qpos, qvel)):
+            data.qpos[:] = q
+            data.qvel[:] = v
+            mujoco.mj_forward(model, data)
+            kinetic_and_gravity[i] = data.energy[0] + data.energy[1]
+    finally:
+        model.opt.enableflags = flags
+    k = np.asarray(kp, dtype=float)
+    lim = np.asarray(torque_limit, dtype=float)
+    e = np.abs(np.asarray(q_goal, dtype=float) - np.asarray(qpos, dtype=float))
+    e_sat = np.divide(lim, k, out=np.full_like(k, np.inf), where=k > 0)  # the error where the spring saturates
+    spring = np.where(e <= e_sat, 0.5 * k * e**2, lim * e - 0.5 * lim * e_sat)
+    return kinetic_and_gravity + spring.sum(axis=1)
+
+
+def energy_growth(v: NDArray[np.float64], v_goal: float) -> float:
+    """The largest rise of V above its lowest value so far, as a fraction of the step's energy V(0) − V_goal
+    (``v_goal``: V at rest on the goal); inf for a non-finite V."""
+    if not np.all(np.isfinite(v)):
+        return math.inf
+    scale = max(abs(float(v[0]) - v_goal), 1e-12)
+    return float(np.max(v - np.minimum.accumulate(v))) / scale
+
+
+def row_classes(
+    responses: Sequence[StepResponse], slow_s: float, diverged: bool = False, energy_grows: bool = False
+) -> tuple[RowClass, ...]:
+    """What MuJoCo shows for one gain row, as every class any of its joints shows (in ``RowClass`` order, worst
+    first); ``good`` only where no joint shows anything else. A row whose simulation diverged, or whose loop
+    energy grew (``energy_growth`` above ``ENERGY_GROWTH``), is ``unstable``.
+
+    - unstable: diverged, or the loop's energy grew
+    - oscillatory: overshoot above 25 %, or a sustained oscillation (not settled, swinging beyond the band)
+    - underdamped: overshoot 5–25 %
+    - insufficient torque: ends short of the target by more than a quarter of the step
+    - droops: a steady-state error of 2 % of the step or more (gravity against Kp, without an integral)
+    - slow: settles later than ``slow_s`` (or is still creeping towards the target at the end)
+    """
+    if diverged:
+        return ("unstable",)
+    found: set[str] = {"unstable"} if energy_grows else set()
+    for r in responses:
+        if not math.isfinite(r.final_rad):
+            found.add("unstable")
+            continue
+        if r.overshoot_pct is None:  # a joint that was not stepped: nothing to judge
+            continue
+        oscillating = not r.settled and r.tail_swing > 2 * SETTLING_BAND
+        if r.overshoot_pct > UNDERDAMPED_MAX_PCT or oscillating:
+            found.add("oscillatory")
+        elif r.overshoot_pct > WELL_DAMPED_MAX_PCT:
+            found.add("underdamped")
+        error = abs(r.steady_state_error_rad) / abs(r.step_rad)
+        if error > INSUFFICIENT_FRACTION:
+            found.add("insufficient torque")
+        elif error > SSE_FRACTION:
+            found.add("droops")
+        if not oscillating and (not r.settled or (r.settling_time_s or 0.0) > slow_s):
+            found.add("slow")
+    if not found:
+        return ("good",)
+    return tuple(c for c in ROW_CLASSES if c in found)  # type: ignore[misc]

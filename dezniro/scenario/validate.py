@@ -66,11 +66,15 @@ def _convert(tp: Any, value: Any, key: str, ctx: _Ctx, meta: Mapping[str, Any]) 
             return None
         if len(members) == 1:
             return _convert(members[0], value, key, ctx, meta)
+        errors: list[ScenarioError] = []
         for arg in members:
             try:
                 return _convert(arg, value, key, ctx, meta)
-            except ScenarioError:
-                continue
+            except ScenarioError as err:
+                if _shaped_like(arg, value):
+                    errors.append(err)
+        if len(errors) == 1:  # the value has one member's shape: that member's error says what is wrong (a range)
+            raise errors[0]
         ctx.fail(key, f"expected {_type_name(tp)}, got {value!r}")
     if tp is bool:
         if not isinstance(value, bool):
@@ -116,6 +120,20 @@ def _convert(tp: Any, value: Any, key: str, ctx: _Ctx, meta: Mapping[str, Any]) 
             ctx.fail(key, f"expected a table, got {value!r}")
         return _build(tp, value, key, ctx)
     raise TypeError(f"unsupported field type {tp!r} at {key}")  # a programming error, not user input
+
+
+def _shaped_like(tp: Any, value: Any) -> bool:
+    """Whether ``value`` has the outer shape of ``tp`` (a number for a number, a list for a tuple, ...)."""
+    origin = get_origin(tp)
+    if tp in (int, float):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if tp is bool:
+        return isinstance(value, bool)
+    if tp is str or origin is Literal:
+        return isinstance(value, str)
+    if origin is tuple:
+        return isinstance(value, list)
+    return isinstance(value, dict)
 
 
 def _check_bounds(value: float, key: str, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from dezniro import plots
 from dezniro.control.joint_trajectory import Feedforward, JointTrajectoryController
-from dezniro.control.pid import PidGains
+from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP, PidGains
 from dezniro.control.trajectory import Segment, piecewise_reference
 from dezniro.errors import ModelError, ScenarioError, UnreachableError
 from dezniro.kinematics.arm3 import Arm3
@@ -50,10 +50,10 @@ Vec3 = tuple[float, float, float]
 class ControllerConfig:
     """Joint PID gains, one per joint (q0, q1, q2), and the feedforward term."""
 
-    kp: Vec3 = field(metadata={"min": 0.0, "unit": "N·m/rad"})
-    kd: Vec3 = field(metadata={"min": 0.0, "unit": "N·m·s/rad"})
-    ki: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "unit": "N·m/(rad·s)"})
-    integral_limit_rad_s: Vec3 = field(default=(0.5, 0.5, 0.5), metadata={"min": 0.0, "unit": "rad·s"})
+    kp: Vec3 = field(metadata={"min": 0.0, "max": MAX_KP, "unit": "N·m/rad"})
+    kd: Vec3 = field(metadata={"min": 0.0, "max": MAX_KD, "unit": "N·m·s/rad"})
+    ki: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"min": 0.0, "max": MAX_KI, "unit": "N·m/(rad·s)"})
+    integral_limit_rad_s: Vec3 = field(default=(0.5, 0.5, 0.5), metadata={"min": 0.0, "max": 100.0, "unit": "rad·s"})
     feedforward: Feedforward = "none"
 
     def gains(self) -> PidGains:
@@ -208,6 +208,7 @@ class ArmTargetsTask:
             "duration_s",
         }
         out |= {f"target_{i + 1}_error_m" for i in range(len(p.targets.xyz_m))}
+        out |= {f"target_{i + 1}_hold_torque_{j}_Nm" for i in range(len(p.targets.xyz_m)) for j in JOINTS}
         out |= {f"peak_torque_{j}_Nm" for j in JOINTS}
         out |= {f"final_error_{j}_rad" for j in JOINTS}
         if is_step(p.targets):
@@ -278,7 +279,11 @@ class ArmTargetsTask:
             end = (i + 1) * period
             window = (time >= end - p.targets.settle_window_s - 1e-9) & (time <= end + 1e-9) & (target_idx == i)
             metrics[f"target_{i + 1}_error_m"] = float(err[window].max()) if window.any() else None
-        measured = [v for k, v in metrics.items() if v is not None]
+            # The torque each motor gives to hold the target: its mean over the settle window.
+            for j, joint in enumerate(JOINTS):
+                metrics[f"target_{i + 1}_hold_torque_{joint}_Nm"] = (
+                    float(arrays["ctrl"][window, j].mean()) if window.any() else None)
+        measured = [v for k, v in metrics.items() if k.endswith("_error_m") and v is not None]
         metrics["max_target_error_m"] = (
             float(max(measured)) if len(measured) == len(p.targets.xyz_m) else None  # type: ignore[type-var]
         )

@@ -10,16 +10,28 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Literal
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
+from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP
+from dezniro.errors import SimulationDiverged
 from dezniro.io import write_text_atomic
-from dezniro.metrics.step_response import StepResponse, measure
+from dezniro.metrics.step_response import (
+    ENERGY_GROWTH,
+    RowClass,
+    StepResponse,
+    energy_growth,
+    loop_energy,
+    measure,
+    row_classes,
+)
 from dezniro.scenario import Scenario
 from dezniro.scenes.asset import ModelConfig
 from dezniro.tasks.arm import JOINTS, ArmTargetsParams, ArmTargetsTask, ControllerConfig, TargetsConfig, Vec3
@@ -27,25 +39,44 @@ from dezniro.tasks.base import HEADLESS, Arrays, Metrics, RunContext, Setup, Sim
 from dezniro.workers.backends import LocalBackend, available_cpus
 
 
+Gain = float | Vec3  # one gain for every joint, or one per joint (q0, q1, q2)
+
+
 @dataclass(frozen=True)
 class GainRow:
-    """One row of the tuning table; the same gains on every joint."""
+    """One row of the tuning table: the gains (one number for every joint, or one per joint), and what the
+    lab wrote of it in Gazebo: its words (``lab_verdict``) and the class they name (``lab_class``), which is
+    judged against the classes MuJoCo's measurements show (``dezniro.metrics.step_response.row_classes``)."""
 
-    kp: float = field(metadata={"min": 0.0, "unit": "N·m/rad"})
-    ki: float = field(default=0.0, metadata={"min": 0.0, "unit": "N·m/(rad·s)"})
-    kd: float = field(default=0.0, metadata={"min": 0.0, "unit": "N·m·s/rad"})
-    lab_verdict: str = ""  # what the lab wrote for this row in Gazebo, if known
+    kp: Gain = field(metadata={"min": 0.0, "max": MAX_KP, "unit": "N·m/rad"})
+    ki: Gain = field(default=0.0, metadata={"min": 0.0, "max": MAX_KI, "unit": "N·m/(rad·s)"})
+    kd: Gain = field(default=0.0, metadata={"min": 0.0, "max": MAX_KD, "unit": "N·m·s/rad"})
+    lab_verdict: str = ""
+    lab_class: RowClass | None = None
+
+    def check(self) -> tuple[str, str] | None:
+        """The lab's words and their class come together."""
+        if bool(self.lab_verdict) != (self.lab_class is not None):
+            return "lab_class", "expected lab_verdict and lab_class together (the lab's words and the class they name)"
+        return None
+
+    def per_joint(self, gain: Gain) -> Vec3:
+        """A gain as one number per joint."""
+        return gain if isinstance(gain, tuple) else (gain, gain, gain)
 
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """The step target, the rows, which row the video shows, and how many worker processes (0: one per core)."""
+    """The step target, the rows, which row the video shows, how many worker processes (0: one per core), and
+    the settling time beyond which a stable row is called slow (default 2 s: the lab's move time between
+    targets, so a slower controller is still settling when the next move starts)."""
 
     step_xyz_m: Vec3
     rows: tuple[GainRow, ...] = field(metadata={"min_len": 1})
     ik_solution: Literal["nearest", "elbow-up", "elbow-down"] = "elbow-up"
     video_row: int = field(default=0, metadata={"min": 0})  # 0: the last row
-    jobs: int = field(default=0, metadata={"min": 0})
+    jobs: int = field(default=0, metadata={"min": 0, "max": 64})
+    slow_settling_s: float = field(default=2.0, metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
 
     def check(self) -> tuple[str, str] | None:
         """The video row must exist."""
@@ -67,7 +98,7 @@ def row_scenario(scenario: Scenario[GainSweepParams], row: GainRow) -> Scenario[
     p = scenario.params
     params = ArmTargetsParams(
         duration_s=p.duration_s, control_dt_s=p.control_dt_s, video=p.video, model=p.model,
-        controller=ControllerConfig(kp=(row.kp,) * 3, ki=(row.ki,) * 3, kd=(row.kd,) * 3),
+        controller=ControllerConfig(kp=row.per_joint(row.kp), ki=row.per_joint(row.ki), kd=row.per_joint(row.kd)),
         targets=TargetsConfig(
             xyz_m=(p.sweep.step_xyz_m,), move_s=0.0, hold_s=p.duration_s,
             settle_window_s=p.duration_s, ik_solution=p.sweep.ik_solution,
@@ -77,10 +108,49 @@ def row_scenario(scenario: Scenario[GainSweepParams], row: GainRow) -> Scenario[
 
 
 def _run_row(scenario: Scenario[ArmTargetsParams]) -> dict[str, NDArray[np.float64]]:
+    """One row's log. A row whose simulation diverges is a result, not a crash of the sweep: its log up to
+    the divergence, held at the last good state (so every row's arrays have one length), and ``diverged_s``."""
     setup = ArmTargetsTask().setup(scenario)
-    arrays = simulate(setup, scenario, HEADLESS)
+    n = round(scenario.params.duration_s / scenario.params.control_dt_s) + 1
+    try:
+        arrays = simulate(setup, scenario, HEADLESS)
+        diverged_s = math.nan
+    except SimulationDiverged:
+        arrays = setup.logger.arrays()
+        good = np.all(np.isfinite(arrays["qpos"]), axis=1) & np.all(np.isfinite(arrays["qvel"]), axis=1)
+        last = int(np.flatnonzero(good)[-1]) if good.any() else 0
+        diverged_s = float(arrays["time"][last])
+        dt = scenario.params.control_dt_s
+        padded: dict[str, NDArray[np.float64]] = {}
+        for key, a in arrays.items():
+            if a.ndim == 0 or len(a) != len(arrays["time"]):
+                padded[key] = a
+            elif key == "time":
+                padded[key] = a[0] + dt * np.arange(n)
+            else:
+                padded[key] = np.concatenate([a[: last + 1], np.repeat(a[last : last + 1], n - last - 1, axis=0)])
+        arrays = padded
     arrays["target/q_ref"] = setup.extra["q_ref"][: len(arrays["time"])]
+    arrays["diverged_s"] = np.array(diverged_s)
+    # The loop's energy V (kinetic + gravity + the PD's spring) against the step's: growth means instability.
+    q_goal = arrays["target/q_ref"][-1]
+    kp = scenario.params.controller.kp
+    model = setup.episode.model
+    limit = motor_limits(model)
+    v = loop_energy(model, arrays["qpos"], arrays["qvel"], kp, q_goal, limit)
+    v_goal = float(loop_energy(model, q_goal[None, :], np.zeros((1, len(q_goal))), kp, q_goal, limit)[0])
+    arrays["energy_j"] = v
+    pd = not any(scenario.params.controller.ki)
+    arrays["energy_growth"] = np.array(energy_growth(v, v_goal) if pd else math.nan)  # V is a PD's measure
     return arrays
+
+
+def motor_limits(model: mujoco.MjModel) -> list[float]:
+    """Each joint's motor torque limit [N·m], in joint order (the arm has one motor a joint)."""
+    limit = [math.inf] * model.njnt
+    for a in range(model.nu):
+        limit[int(model.actuator_trnid[a, 0])] = float(model.actuator_ctrlrange[a, 1]) * abs(model.actuator_gear[a, 0])
+    return limit
 
 
 def video_row(scenario: Scenario[GainSweepParams]) -> Scenario[ArmTargetsParams]:
@@ -100,8 +170,14 @@ def simulate_rows(row_scenarios: list[Scenario[ArmTargetsParams]], jobs: int) ->
 
 
 def row_label(i: int, row: GainRow) -> str:
-    """``Kp/Ki/Kd`` as the lab's table writes it."""
-    return f"{row.kp:g}/{row.ki:g}/{row.kd:g}"
+    """``Kp/Ki/Kd`` as the lab's tables write it: one triple for every joint, or Kp/Kd per joint (with Ki
+    where any is set)."""
+    if not any(isinstance(g, tuple) for g in (row.kp, row.ki, row.kd)):
+        return f"{row.kp:g}/{row.ki:g}/{row.kd:g}"
+    kp, ki, kd = row.per_joint(row.kp), row.per_joint(row.ki), row.per_joint(row.kd)
+    if any(ki):
+        return ", ".join(f"{p:g}/{i:g}/{d:g}" for p, i, d in zip(kp, ki, kd))
+    return ", ".join(f"{p:g}/{d:g}" for p, d in zip(kp, kd))
 
 
 class GainSweepTask:
@@ -116,8 +192,11 @@ class GainSweepTask:
 
     def metric_names(self, scenario: Scenario[GainSweepParams]) -> set[str]:
         rows = scenario.params.sweep.rows
-        names = {"rows", "rows_settled"}
-        for i in range(1, len(rows) + 1):
+        names = {"rows", "rows_settled", "rows_agreeing", "rows_disagreeing"}
+        for i, row in enumerate(rows, start=1):
+            names |= {f"row_{i}_unstable", f"row_{i}_diverged_s", f"row_{i}_energy_growth"}
+            if row.lab_class is not None:
+                names.add(f"row_{i}_agrees_with_lab")
             for j in JOINTS:
                 for m in ("overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error_rad", "itae_rad_s2"):
                     names.add(f"row_{i}_{j}_{m}")
@@ -140,10 +219,28 @@ class GainSweepTask:
         if ctx.progress is not None:
             ctx.progress(1.0)
         responses: list[list[StepResponse]] = []
+        classes: list[tuple[RowClass, ...]] = []
         for arrays in runs:
             t, q, q_ref = arrays["time"], arrays["qpos"], arrays["target/q_ref"]
             responses.append([measure(t, q[:, j], float(q_ref[-1, j])) for j in range(len(JOINTS))])
+            diverged = math.isfinite(float(arrays["diverged_s"]))
+            grows = float(arrays["energy_growth"]) > ENERGY_GROWTH  # NaN (a PID row): not judged by energy
+            classes.append(row_classes(responses[-1], sweep.slow_settling_s, diverged, grows))
         metrics: Metrics = {"rows": len(sweep.rows)}
+        agreeing = disagreeing = 0
+        for i, (row, arrays, found) in enumerate(zip(sweep.rows, runs, classes), start=1):
+            diverged_s = float(arrays["diverged_s"])
+            metrics[f"row_{i}_diverged_s"] = diverged_s if math.isfinite(diverged_s) else None
+            metrics[f"row_{i}_unstable"] = "unstable" in found
+            growth = float(arrays["energy_growth"])
+            metrics[f"row_{i}_energy_growth"] = None if math.isnan(growth) else growth
+            if row.lab_class is not None:
+                agrees = row.lab_class in found
+                metrics[f"row_{i}_agrees_with_lab"] = agrees
+                agreeing += agrees
+                disagreeing += not agrees
+        metrics["rows_agreeing"] = agreeing
+        metrics["rows_disagreeing"] = disagreeing
         settled_rows = 0
         for i, per_joint in enumerate(responses, start=1):
             for j, r in zip(JOINTS, per_joint):
@@ -158,7 +255,7 @@ class GainSweepTask:
         files: list[str] = []
         spec = None
         if ctx.out_dir is not None:
-            files += write_tables(ctx.out_dir, sweep.rows, responses)
+            files += write_tables(ctx.out_dir, sweep.rows, responses, classes)
             files += plots.plot_sweep(runs, [row_label(i, r) for i, r in enumerate(sweep.rows)], JOINTS, ctx.out_dir)
             shown = video_row(scenario)
             setup = ArmTargetsTask().setup(shown)
@@ -174,9 +271,12 @@ class GainSweepTask:
             "quat/ee": np.stack([r["quat/ee"] for r in runs]),
             "target/q_ref": runs[0]["target/q_ref"],
             "target/xyz": np.array(sweep.step_xyz_m),
-            "gains": np.array([[r.kp, r.ki, r.kd] for r in sweep.rows]),
+            "gains": np.array([[r.per_joint(r.kp), r.per_joint(r.ki), r.per_joint(r.kd)] for r in sweep.rows]),
+            "energy_j": np.stack([r["energy_j"] for r in runs]),
         }
-        summary = f"{len(sweep.rows)} rows measured, {settled_rows} settled on every joint: see gain_sweep.md"
+        judged = agreeing + disagreeing
+        lab = f"; MuJoCo agrees with the lab on {agreeing} of {judged}" if judged else ""
+        summary = f"{len(sweep.rows)} rows measured, {settled_rows} settled on every joint{lab}: see gain_sweep.md"
         return TaskResult(metrics=metrics, arrays=arrays_out, spec=spec, files=files, summary=summary,
                           sim_time_s=p.duration_s * len(sweep.rows))
 
@@ -185,31 +285,41 @@ def _fmt(v: float | None, digits: int = 3) -> str:
     return "n/a" if v is None else f"{v:.{digits}g}"
 
 
-def write_tables(out_dir: Path, rows: tuple[GainRow, ...], responses: list[list[StepResponse]]) -> list[str]:
-    """``gain_sweep.csv`` (one line per row and joint) and ``gain_sweep.md`` (the lab's table, measured)."""
-    header = ["kp", "ki", "kd", "joint", "step_rad", "overshoot_pct", "rise_time_s", "settling_time_s",
-              "steady_state_error_rad", "itae_rad_s2", "settled", "verdict", "lab_verdict"]
+def write_tables(
+    out_dir: Path, rows: tuple[GainRow, ...], responses: list[list[StepResponse]],
+    classes: list[tuple[RowClass, ...]],
+) -> list[str]:
+    """``gain_sweep.csv`` (one line per row and joint, with the row's classes) and ``gain_sweep.md``: the
+    lab's table as MuJoCo measures it, one line per row with the lab's words beside MuJoCo's classes, then
+    every joint's measures."""
+    header = ["row", "gains", "joint", "step_rad", "overshoot_pct", "rise_time_s", "settling_time_s",
+              "steady_state_error_rad", "itae_rad_s2", "settled", "joint_verdict", "mujoco_classes",
+              "lab_verdict", "lab_class", "agrees_with_lab"]
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(header)
-    md = [
-        "| Kp/Ki/Kd | joint | overshoot [%] | rise [s] | 2 % settling [s] | steady-state error [rad] | ITAE [rad·s²] "
-        "| MuJoCo verdict | lab verdict |",
+    summary = ["| row | Kp/Ki/Kd | the lab said | MuJoCo shows | agrees |", "|---|---|---|---|---|"]
+    detail = [
+        "| row | Kp/Ki/Kd | joint | overshoot [%] | rise [s] | 2 % settling [s] | steady-state error [rad] "
+        "| ITAE [rad·s²] | joint verdict |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for i, (row, per_joint) in enumerate(zip(rows, responses)):
+    for i, (row, per_joint, found) in enumerate(zip(rows, responses, classes), start=1):
+        label = row_label(i, row)
+        agrees = "" if row.lab_class is None else ("yes" if row.lab_class in found else "**no**")
+        said = f"{row.lab_verdict} ({row.lab_class})" if row.lab_class else "not recorded"
+        summary.append(f"| {i} | {label} | {said} | {', '.join(found)} | {agrees or 'n/a'} |")
         for j, r in zip(JOINTS, per_joint):
-            writer.writerow([row.kp, row.ki, row.kd, j, r.step_rad, r.overshoot_pct, r.rise_time_s,
-                             r.settling_time_s, r.steady_state_error_rad, r.itae_rad_s2, r.settled,
-                             r.verdict(), row.lab_verdict])
-            lab = row.lab_verdict or "not recorded"
-            if row.lab_verdict and row.lab_verdict.split(",")[0] not in r.verdict():
-                lab += " (MuJoCo disagrees)"
-            md.append(
-                f"| {row_label(i, row)} | {j} | {_fmt(r.overshoot_pct)} | {_fmt(r.rise_time_s)} | "
+            writer.writerow([i, label, j, r.step_rad, r.overshoot_pct, r.rise_time_s, r.settling_time_s,
+                             r.steady_state_error_rad, r.itae_rad_s2, r.settled, r.verdict(), " ".join(
+                                 c.replace(" ", "-") for c in found), row.lab_verdict, row.lab_class or "",
+                             agrees.strip("*")])
+            detail.append(
+                f"| {i} | {label} | {j} | {_fmt(r.overshoot_pct)} | {_fmt(r.rise_time_s)} | "
                 f"{_fmt(r.settling_time_s) if r.settled else 'not settled'} | {r.steady_state_error_rad:.3g} | "
-                f"{r.itae_rad_s2:.3g} | {r.verdict()} | {lab} |"
+                f"{r.itae_rad_s2:.3g} | {r.verdict()} |"
             )
+    md = summary + ["", "Every joint's measures:", ""] + detail
     write_text_atomic(out_dir / "gain_sweep.csv", buf.getvalue())
     write_text_atomic(out_dir / "gain_sweep.md", "\n".join(md) + "\n")
     return ["gain_sweep.csv", "gain_sweep.md"]
