@@ -221,29 +221,69 @@ def bench_wall_sizes(rows: Sequence[int] = (2, 4, 8, 16)) -> dict[str, dict[str,
     return out
 
 
+def _plans(name: str, seeds: int, overrides: tuple[str, ...] = ()) -> tuple[list[float], list[float], float]:
+    """Planning wall times and path lengths of a plan scenario over seeds 0..N-1, and the optimum (the
+    reference on the same C-space and check)."""
+    sc = load(name, list(overrides))
+    times, lengths, optimum = [], [], float("nan")
+    for seed in range(seeds):
+        plan, _ = make_plan(sc.params, sc.source, seed, 0.0)
+        times.append(float(plan.metrics["planning_wall_s"]))  # type: ignore[arg-type]
+        lengths.append(float(plan.metrics["path_length_m"] or float("nan")))  # type: ignore[arg-type]
+        optimum = float(plan.metrics["optimal_length_m"])  # type: ignore[arg-type]
+    return times, lengths, optimum
+
+
 def bench_planning() -> dict[str, dict[str, float]]:
-    """Planning wall time on the lab's map: our PRM (2000 samples, max_dist 5 m) built and queried, our
-    RRT-Connect, and OMPL's PRM and RRTConnect on the same map, start and goal if OMPL is installed."""
+    """Planning wall time on the lab's map, ours (the exact disc check; the lab's pixel check for one row)
+    and OMPL's (the pixel check) on the same start and goal, in this one process run: the lab's PRM (2000
+    samples, 1-5 m edges) checked and lazy, Gaussian PRM, RRT-Connect + shortcut; then the time to a path
+    within 2 % of the optimum: our lazy PRM + shortcut at the fewest samples (of 250..2000) whose median path
+    is within 2 %, our RRT-Connect + shortcut (restarted until one is: median time / fraction of seeds within
+    2 %), and OMPL's PRM, PRM* and BIT* told to stop at 1.02 x the optimum."""
     out: dict[str, dict[str, float]] = {}
-    for name in ("plan-prm", "plan-prm-gaussian", "plan-rrt-connect"):
-        sc = load(name)
-        times, lengths = [], []
-        for seed in range(5):
-            plan, _ = make_plan(sc.params, sc.source, seed, 0.0)
-            times.append(float(plan.metrics["planning_wall_s"]))  # type: ignore[arg-type]
-            lengths.append(float(plan.metrics["path_length_m"] or float("nan")))  # type: ignore[arg-type]
-        out[name] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths)}
+    for name, overrides in (("plan-prm", ()), ("plan-prm-lazy", ()), ("plan-prm-lab-pixels", ()),
+                            ("plan-prm-gaussian", ()), ("plan-rrt-connect", ())):
+        times, lengths, optimum = _plans(name, 5, overrides)
+        out[name] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths),
+                     "optimal_m": optimum}
+    optimum = out["plan-prm"]["optimal_m"]
+    for samples in (250, 500, 1000, 2000):
+        times, lengths, _ = _plans("plan-prm-lazy", 5, (f"prm.samples={samples}", "planner.smooth=true"))
+        if statistics.median(lengths) <= 1.02 * optimum:
+            out["plan-prm-lazy+shortcut to 2 %"] = {"solve_s": statistics.median(times), "samples": samples,
+                                                    "length_m": statistics.median(lengths), "optimal_m": optimum}
+            break
+    times, lengths, _ = _plans("plan-rrt-connect", 20)
+    within = sum(length <= 1.02 * optimum for length in lengths) / len(lengths)
+    out["plan-rrt-connect to 2 %"] = {
+        "solve_s": statistics.median(times) / within if within else float("inf"), "within_2pct": within,
+        "length_m": statistics.median(lengths), "optimal_m": optimum}
+    pixel_optimum = out["plan-prm-lab-pixels"]["optimal_m"]
     script = Path(__file__).with_name("ompl_bench.py")
     try:
-        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, check=False)
+        proc = subprocess.run([sys.executable, str(script), str(pixel_optimum)], capture_output=True, text=True,
+                              timeout=600, check=False)
         ompl = json.loads(proc.stdout.strip().splitlines()[-1]) if proc.returncode == 0 else None
     except (subprocess.TimeoutExpired, json.JSONDecodeError, IndexError):
         ompl = None
     for name, result in (ompl or {}).items():
-        out[f"ompl-{name}"] = result
+        out[f"ompl-{name}"] = {**result, "optimal_m": pixel_optimum}
     if ompl is None:
         out["ompl"] = {"note": "OMPL not installed (pip install ompl): its rows are skipped"}  # type: ignore[dict-item]
     return out
+
+
+def print_planning(section: dict[str, dict[str, float]]) -> None:
+    print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] | optimum [m] |")
+    print("|---|---|---|---|")
+    for name, r in section.items():
+        if "solve_s" in r:
+            extra = f" ({r['samples']:.0f} samples)" if "samples" in r else ""
+            extra += f" ({100 * r['within_2pct']:.0f} % of runs within 2 %)" if "within_2pct" in r else ""
+            print(f"| {name}{extra} | {r['solve_s']:.4f} | {r['length_m']:.2f} | {r['optimal_m']:.2f} |")
+        else:
+            print(f"| {name} | {r.get('note')} | | |")
 
 
 def bench_robustness(name: str = "brick-pass", seeds: int = 20) -> dict[str, Any]:
@@ -389,7 +429,7 @@ def print_drives(loop_section: dict[str, float], realtime: dict[str, dict[str, f
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
-    parser.add_argument("--only", choices=("sweeps", "drives"),
+    parser.add_argument("--only", choices=("sweeps", "drives", "planning"),
                         help="run one section alone, print it and update that section of --out")
     args = parser.parse_args()
     if args.only == "sweeps":
@@ -397,6 +437,12 @@ def main() -> int:
         previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
         write_json_atomic(args.out, {**previous, "sweeps": section})
         print_sweeps(section)
+        return 0
+    if args.only == "planning":
+        section = bench_planning()
+        previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
+        write_json_atomic(args.out, {**previous, "planning": section})
+        print_planning(section)
         return 0
     if args.only == "drives":
         previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
@@ -468,13 +514,7 @@ def main() -> int:
         print(f"| {r['bricks']} bricks | {r['ours_s_per_sim_s']:.3f} | {r['raw_mj_step_s_per_sim_s']:.3f} | "
               f"{r['raw_no_sleep_s_per_sim_s']:.3f} | {r['realtime_factor']:.1f}x | "
               f"{r['knocked_fraction'] * 100:.0f} % |")
-    print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] |")
-    print("|---|---|---|")
-    for name, r in results["planning"].items():
-        if "solve_s" in r:
-            print(f"| {name} | {r['solve_s']:.4f} | {r['length_m']:.2f} |")
-        else:
-            print(f"| {name} | {r.get('note')} | |")
+    print_planning(results["planning"])
     print_sweeps(results["sweeps"])
     return 0
 

@@ -205,17 +205,26 @@ def test_shortcut_never_longer_and_stays_free(cspace):
 def test_reference_on_closed_forms():
     open_map = empty_map()
     a, b = np.array([2.0, 2.0]), np.array([13.0, 9.0])
-    assert reference_length_m(open_map, a, b, 0.1) == pytest.approx(np.linalg.norm(b - a), rel=1e-9)
+    assert reference_length_m(open_map, open_map, a, b, 0.1) == pytest.approx(np.linalg.norm(b - a), rel=1e-9)
     # Over the end of a wall (x 7..8 m, up to y = 12 m): the shortest path runs over both corners.
     walled = empty_map(walls=[(70, 80, 0, 120)])
     s, g = np.array([3.0, 3.0]), np.array([13.0, 3.0])
     analytic = np.linalg.norm([7.0 - 3.0, 12.0 - 3.0]) + 1.0 + np.linalg.norm([13.0 - 8.0, 12.0 - 3.0])
-    assert reference_length_m(walled, s, g, 0.1) == pytest.approx(analytic, rel=0.01)
+    assert reference_length_m(walled, walled, s, g, 0.1) == pytest.approx(analytic, rel=0.01)
+    # The exact check of a 0.4 m disc on the bare map: round the wall's end at 0.2 m, an arc about each corner.
+    from dezniro.plan.clearance import DiscChecker
+    bare = empty_map(walls=[(70, 80, 0, 120)])
+    r = 0.2
+    l1, l2 = np.hypot(4.0, 9.0), np.hypot(5.0, 9.0)  # start and goal to the wall's top corners
+    # tangent, arc about the corner (turning from the tangent's heading to level), the top, arc, tangent
+    around = (np.sqrt(l1**2 - r**2) + np.sqrt(l2**2 - r**2) + 1.0
+              + r * (math.atan2(9.0, 4.0) + math.asin(r / l1) + math.atan2(9.0, 5.0) + math.asin(r / l2)))
+    assert reference_length_m(bare, DiscChecker(bare, r), s, g, 0.1) == pytest.approx(around, rel=0.01)
 
 
 def test_reference_is_no_longer_than_any_planner(cspace):
-    ref = reference_length_m(cspace, START, GOAL, RES)
-    path = reference_path(cspace, START, GOAL, RES)
+    ref = reference_length_m(cspace, cspace, START, GOAL, RES)
+    path = reference_path(cspace, cspace, START, GOAL, RES)
     assert cspace.segments_free(path[:-1], path[1:], RES).all()
     for points in (SET_1, SET_2):
         assert ref < path_length(np.vstack([START, points, GOAL]))
@@ -259,3 +268,101 @@ def test_arena_rectangles_cover_the_map_exactly(lab_map):
         paint[r.iy0 : r.iy1, r.ix0 : r.ix1] += 1
     assert np.array_equal(paint > 0, lab_map.occupied) and paint.max() == 1
     assert len(rects) < 40, "walls and blocks merge into few boxes"
+
+
+# ---- the exact check: every planner's path keeps the robot's disc off the obstacles, on every seed ----
+
+EXACT_PLANNERS = ["plan-prm", "plan-prm-lazy", "plan-prm-gaussian", "plan-rrt-connect", "plan-waypoints",
+                  "plan-potential-quadratic", "drive-reference"]
+
+
+@pytest.mark.parametrize("name", EXACT_PLANNERS)
+def test_every_planner_keeps_the_disc_clear_on_20_seeds(name):
+    """min_clearance_m is measured independently of the planner's check: exact point-to-square distances from
+    the densified path to the original map's obstacle cells (plan.paths.clearance_along)."""
+    from dezniro.tasks import load as load_task
+    from dezniro.tasks.plan import make_plan
+
+    sc = load_task(name)
+    margin = getattr(getattr(sc.params, "drive", None), "safety_margin_m", 0.0)
+    for seed in range(20):
+        plan, original = make_plan(sc.params, sc.source, seed, margin)
+        assert plan.metrics["path_found"], (name, seed, plan.failure)
+        assert plan.metrics["min_clearance_m"] >= 0.0, (name, seed, plan.metrics["min_clearance_m"])
+
+
+def test_lazy_prm_finds_the_checked_roadmaps_path():
+    """Lazy PRM checks a fraction of the edges and returns the shortest path the fully checked roadmap has."""
+    from dezniro.tasks import load as load_task
+    from dezniro.tasks.plan import make_plan
+
+    checked, lazy = load_task("plan-prm"), load_task("plan-prm-lazy")
+    for seed in range(5):
+        a, _ = make_plan(checked.params, checked.source, seed, 0.0)
+        b, _ = make_plan(lazy.params, lazy.source, seed, 0.0)
+        assert np.allclose(a.path, b.path), seed
+        assert b.metrics["edges_checked"] < 0.01 * a.metrics["roadmap_edges"]
+
+
+def test_the_labs_pixel_check_lets_the_disc_overlap_an_obstacle():
+    from dezniro.tasks import load as load_task
+    from dezniro.tasks.plan import make_plan
+
+    sc = load_task("plan-prm-lab-pixels")
+    plan, _ = make_plan(sc.params, sc.source, 0, 0.0)
+    assert plan.metrics["min_clearance_m"] < 0.0
+
+
+def test_distance_field_is_exact_on_its_lattice_and_a_lower_bound_between():
+    """Against brute-force point-to-square distances (the obstacle cells and a frame outside the map)."""
+    from dezniro.plan.clearance import DiscChecker, DistanceField
+
+    rng = np.random.default_rng(0)
+    grid = OccupancyMap(rng.random((30, 40)) < 0.05, 0.1, (-2.0, -1.0))
+    field = DistanceField.of(grid)
+    framed = np.ones((32, 42), dtype=bool)
+    framed[1:-1, 1:-1] = grid.occupied
+    iy, ix = np.nonzero(framed)
+    cx, cy = -2.1 + (ix + 0.5) * 0.1, -1.1 + (iy + 0.5) * 0.1
+
+    def true(p):
+        gx = np.maximum(np.abs(cx[None] - p[:, 0, None]) - 0.05, 0.0)
+        gy = np.maximum(np.abs(cy[None] - p[:, 1, None]) - 0.05, 0.0)
+        return np.hypot(gx, gy).min(axis=1)
+
+    jj, ii = np.mgrid[0 : field.distance.shape[0] : 3, 0 : field.distance.shape[1] : 3]
+    lattice = np.column_stack([field.origin_m[0] + ii.ravel() * field.spacing_m,
+                               field.origin_m[1] + jj.ravel() * field.spacing_m])
+    assert np.allclose(field.at(lattice), true(lattice), atol=1e-12)
+    x0, x1, y0, y1 = grid.extent_m
+    pts = np.column_stack([rng.uniform(x0, x1, 5000), rng.uniform(y0, y1, 5000)])
+    bound, exact = field.at(pts), true(pts)
+    assert np.all(bound <= exact + 1e-12)
+    assert np.max(exact - bound) <= np.sqrt(2) * field.spacing_m + 1e-12
+    checker = DiscChecker(grid, 0.2)
+    assert not np.any(~checker.is_occupied(pts) & (exact < 0.2))  # a point called free is free
+
+
+def test_disc_checker_segments_against_dense_brute_force():
+    """A segment the checker calls free has every point at least the radius from every obstacle square; a
+    segment through an obstacle is blocked."""
+    from dezniro.plan.clearance import DiscChecker
+
+    rng = np.random.default_rng(1)
+    grid = OccupancyMap(rng.random((30, 40)) < 0.03, 0.1, (0.0, 0.0))
+    checker = DiscChecker(grid, 0.15)
+    iy, ix = np.nonzero(grid.occupied)
+    cx, cy = (ix + 0.5) * 0.1, (iy + 0.5) * 0.1
+    a = np.column_stack([rng.uniform(0, 4, 3000), rng.uniform(0, 3, 3000)])
+    b = a + rng.normal(0, 0.8, a.shape)
+    free = checker.segments_free(a, b, 0.0)
+    t = np.linspace(0, 1, 400)
+    for i in np.flatnonzero(free):
+        p = a[i] + (b[i] - a[i]) * t[:, None]
+        gx = np.maximum(np.abs(cx[None] - p[:, 0, None]) - 0.05, 0.0)
+        gy = np.maximum(np.abs(cy[None] - p[:, 1, None]) - 0.05, 0.0)
+        assert np.hypot(gx, gy).min() >= 0.15 - 1e-9
+        assert np.all((p >= 0.15 - 1e-9) & (p <= np.array([4.0, 3.0]) - 0.15 + 1e-9))  # the map's outside too
+    centre = grid.cell_centres(ix[:1], iy[:1])[0]
+    assert not checker.segments_free(centre[None] - 0.5, centre[None] + 0.5, 0.0)[0]
+    assert free.sum() > 100  # the test checks something

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import imageio.v3 as iio
 import numpy as np
@@ -23,6 +23,20 @@ from dezniro.errors import ScenarioError
 Footprint = Literal["disc", "square"]
 # A pixel darker than this (0..255) is occupied.
 OCCUPIED_BELOW = 128
+
+
+class Checker(Protocol):
+    """What the planners check points and segments with: the exact disc (``dezniro.plan.clearance.DiscChecker``)
+    or the lab's pixel C-space (``OccupancyMap``, checked every ``resolution_m``)."""
+
+    @property
+    def extent_m(self) -> tuple[float, float, float, float]: ...
+
+    def is_occupied(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]: ...
+
+    def segments_free(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], resolution_m: float
+    ) -> NDArray[np.bool_]: ...
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.grid import Checker, OccupancyMap
 
 
 def path_length(path: NDArray[np.float64]) -> float:
@@ -49,7 +49,7 @@ def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_rad
 
 
 def shortcut(
-    cspace: OccupancyMap, path: NDArray[np.float64], resolution_m: float, densify_m: float | None = 0.25
+    cspace: Checker, path: NDArray[np.float64], resolution_m: float, densify_m: float | None = 0.25
 ) -> NDArray[np.float64]:
     """Greedy shortcut smoothing (string pulling): from each kept waypoint jump to the farthest one in sight.
 

@@ -1,8 +1,9 @@
 """Every planner by kind: its section of a scenario file, its configuration, its metrics, and the call.
 
-A planner takes its configuration, the C-space, start and goal [m], the edge-check resolution [m] and a
-seeded generator, and returns a ``Plan``. Adding one is a config dataclass, a function and one row of
-``PLANNERS``; the plan task never branches on the kind.
+A planner takes its configuration, the ``Space`` (the lab's pixel C-space, and the collision checker every
+path is checked against), start and goal [m], the edge-check resolution [m] and a seeded generator, and
+returns a ``Plan``. Adding one is a config dataclass, a function and one row of ``PLANNERS``; the plan task
+never branches on the kind.
 """
 
 from __future__ import annotations
@@ -10,18 +11,27 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.plan import potential, prm, rrt
-from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.grid import Checker, OccupancyMap
 from dezniro.plan.paths import path_length
 from dezniro.plan.reference import reference_path
 
 Vec2 = tuple[float, float]
 PlanMetrics = dict[str, float | int | bool | str | None]
+
+
+@dataclass(frozen=True)
+class Space:
+    """Where a planner plans: the lab's pixel C-space (the potential field's obstacles, the plots) and the
+    checker every path's points and segments are checked against."""
+
+    cspace: OccupancyMap
+    checker: Checker
 
 
 @dataclass
@@ -59,13 +69,16 @@ class PotentialConfig:
 
 @dataclass(frozen=True)
 class PrmConfig:
-    """PRM: samples drawn (pairs, for Gaussian sampling), edge length range [m]."""
+    """PRM: samples drawn (pairs, for Gaussian sampling), edge length range [m], and when edges are checked:
+    ``checked`` (the lab's: every edge when the roadmap is built, Dijkstra as the lab writes it) or ``lazy``
+    (Bohlin & Kavraki's Lazy PRM: only the edges a shortest path uses, with scipy's Dijkstra)."""
 
-    samples: int = field(metadata={"min": 1})
-    min_dist_m: float = field(metadata={"min": 0.0, "unit": "m"})
-    max_dist_m: float = field(metadata={"gt": 0.0, "unit": "m"})
+    samples: int = field(metadata={"min": 1, "max": 200_000})
+    min_dist_m: float = field(metadata={"min": 0.0, "max": 100.0, "unit": "m"})
+    max_dist_m: float = field(metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
     sampling: prm.Sampling = "uniform"
-    gaussian_sigma_m: float = field(default=0.5, metadata={"gt": 0.0, "unit": "m"})
+    gaussian_sigma_m: float = field(default=0.5, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
+    edges: Literal["checked", "lazy"] = "checked"
 
     def check(self) -> tuple[str, str] | None:
         """min_dist must not exceed max_dist."""
@@ -96,17 +109,17 @@ class PathFileConfig:
 
 
 Start = NDArray[np.float64]
-PlanFn = Callable[[Any, OccupancyMap, Start, Start, float, np.random.Generator], Plan]
+PlanFn = Callable[[Any, Space, Start, Start, float, np.random.Generator], Plan]
 
 
-def plan_waypoints(c: WaypointsConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+def plan_waypoints(c: WaypointsConfig, space: Space, start: Start, goal: Start, res: float,
                    rng: np.random.Generator) -> Plan:
     """The shortest collision-free waypoint set, each set's length and validity measured."""
     metrics: PlanMetrics = {}
     best: NDArray[np.float64] | None = None
     for i, points in enumerate(c.sets, start=1):
         path = np.vstack([start, np.array(points, dtype=float).reshape(-1, 2), goal])
-        valid = bool(cspace.segments_free(path[:-1], path[1:], res).all())
+        valid = bool(space.checker.segments_free(path[:-1], path[1:], res).all())
         metrics[f"set_{i}_length_m"] = path_length(path)
         metrics[f"set_{i}_valid"] = valid
         if valid and (best is None or path_length(path) < path_length(best)):
@@ -117,13 +130,18 @@ def plan_waypoints(c: WaypointsConfig, cspace: OccupancyMap, start: Start, goal:
     return Plan(best, metrics)
 
 
-def plan_potential(c: PotentialConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+def plan_potential(c: PotentialConfig, space: Space, start: Start, goal: Start, res: float,
                    rng: np.random.Generator) -> Plan:
     """Descend the potential field from start; a stall, collision or step limit is a failure with where."""
     params = potential.FieldParams(c.k_att, c.k_rep, c.variant, c.step_m, c.max_steps, c.influence_m,
                                    c.goal_tolerance_m, c.stall_window, c.stall_distance_m)
-    fieldmap = potential.PotentialField(cspace, goal, params)
+    fieldmap = potential.PotentialField(space.cspace, goal, params)
     trajectory, outcome = fieldmap.descend(start)
+    if outcome == "goal":  # the field steps on the pixel C-space: its path checked as every other planner's
+        path = np.vstack([trajectory, goal])
+        blocked = np.flatnonzero(~space.checker.segments_free(path[:-1], path[1:], res))
+        if blocked.size:
+            trajectory, outcome = trajectory[: blocked[0] + 1], "collision"
     end = trajectory[-1]
     metrics: PlanMetrics = {"steps": len(trajectory) - 1, "end_x_m": float(end[0]), "end_y_m": float(end[1]),
                             "outcome": outcome}
@@ -136,27 +154,38 @@ def plan_potential(c: PotentialConfig, cspace: OccupancyMap, start: Start, goal:
     return Plan(np.vstack([trajectory, goal]), metrics, extra=extra)
 
 
-def plan_prm(c: PrmConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
              rng: np.random.Generator) -> Plan:
     """Sample, build the roadmap, query it with Dijkstra."""
-    samples = (prm.sample_uniform(cspace, c.samples, rng) if c.sampling == "uniform"
-               else prm.sample_gaussian(cspace, c.samples, c.gaussian_sigma_m, rng))
-    roadmap = prm.build_roadmap(cspace, samples.accepted, c.min_dist_m, c.max_dist_m, res)
-    result = prm.query(roadmap, cspace, start, goal)
+    checker = space.checker
+    samples = (prm.sample_uniform(checker, c.samples, rng) if c.sampling == "uniform"
+               else prm.sample_gaussian(checker, c.samples, c.gaussian_sigma_m, rng))
     metrics: PlanMetrics = {"samples_drawn": c.samples * (2 if c.sampling == "gaussian" else 1),
-                            "samples_accepted": len(samples.accepted), "roadmap_nodes": len(roadmap.nodes),
-                            "roadmap_edges": len(roadmap.edges)}
+                            "samples_accepted": len(samples.accepted)}
+    if c.edges == "lazy":
+        lazy = prm.lazy_query(checker, samples.accepted, start, goal, c.min_dist_m, c.max_dist_m, res)
+        path = lazy.path
+        checked_free = lazy.edges[lazy.status == 1]
+        # What the figure shows: the nodes and the edges the query checked and found free.
+        roadmap = prm.Roadmap(lazy.nodes, checked_free, np.linalg.norm(
+            lazy.nodes[checked_free[:, 0]] - lazy.nodes[checked_free[:, 1]], axis=1), c.min_dist_m, c.max_dist_m, res)
+        metrics.update({"roadmap_nodes": len(samples.accepted), "roadmap_edges": len(lazy.edges),
+                        "edges_checked": int(np.count_nonzero(lazy.status)), "searches": lazy.searches})
+    else:
+        roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
+        path = prm.query(roadmap, checker, start, goal).path
+        metrics.update({"roadmap_nodes": len(roadmap.nodes), "roadmap_edges": len(roadmap.edges)})
     extra = {"samples": samples, "roadmap": roadmap}
-    if not len(result.path):
+    if not len(path):
         return Plan(np.zeros((0, 2)), metrics, "the roadmap does not connect start and goal",
                     "draw more samples or raise max_dist_m", extra)
-    return Plan(result.path, metrics, extra=extra)
+    return Plan(path, metrics, extra=extra)
 
 
-def plan_rrt(c: RrtConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+def plan_rrt(c: RrtConfig, space: Space, start: Start, goal: Start, res: float,
              rng: np.random.Generator) -> Plan:
     """Grow two trees until they meet."""
-    out = rrt.rrt_connect(cspace, start, goal, c.step_m, c.max_iterations, res, rng)
+    out = rrt.rrt_connect(space.checker, start, goal, c.step_m, c.max_iterations, res, rng)
     metrics: PlanMetrics = {"iterations": out.iterations, "tree_nodes": int(sum(len(t[0]) for t in out.trees))}
     extra = {"trees": out.trees}
     if not len(out.path):
@@ -165,23 +194,23 @@ def plan_rrt(c: RrtConfig, cspace: OccupancyMap, start: Start, goal: Start, res:
     return Plan(out.path, metrics, extra=extra)
 
 
-def plan_reference(c: ReferenceConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+def plan_reference(c: ReferenceConfig, space: Space, start: Start, goal: Start, res: float,
                    rng: np.random.Generator) -> Plan:
     """The reference's grid search and shortcutting: the shortest path we know how to find."""
-    path = reference_path(cspace, start, goal, res)
+    path = reference_path(space.cspace, space.checker, start, goal, res)
     if not len(path):
         return Plan(np.zeros((0, 2)), {}, "the goal cannot be reached from the start in the C-space",
                     "free a passage in the map or narrow the robot")
     return Plan(path, {})
 
 
-def plan_from_file(c: PathFileConfig, cspace: OccupancyMap, start: Start, goal: Start, res: float,
+def plan_from_file(c: PathFileConfig, space: Space, start: Start, goal: Start, res: float,
                    rng: np.random.Generator) -> Plan:
     """The file's path as it is (read and checked when the scenario is validated: ``read_path_csv``)."""
     path = read_path_csv(Path(c.file))
-    valid = bool(cspace.segments_free(path[:-1], path[1:], res).all())
+    valid = bool(space.checker.segments_free(path[:-1], path[1:], res).all())
     if not valid:
-        return Plan(np.zeros((0, 2)), {"file_path_valid": False}, "the file's path crosses the C-space's obstacles",
+        return Plan(np.zeros((0, 2)), {"file_path_valid": False}, "the file's path crosses the obstacles",
                     "plan it again on this map and robot, or use another planner")
     return Plan(path, {"file_path_valid": True})
 
@@ -223,7 +252,8 @@ PLANNERS: dict[str, PlannerKind] = {
         f"set_{i}_{m}" for i in range(1, len(c.sets) + 1) for m in ("length_m", "valid")}),
     "potential": PlannerKind("potential", plan_potential, lambda c: {"steps", "end_x_m", "end_y_m", "outcome"}),
     "prm": PlannerKind("prm", plan_prm, lambda c: {"samples_drawn", "samples_accepted", "roadmap_nodes",
-                                                    "roadmap_edges"}),
+                                                    "roadmap_edges"} | ({"edges_checked", "searches"}
+                                                                        if c.edges == "lazy" else set())),
     "rrt-connect": PlannerKind("rrt", plan_rrt, lambda c: {"iterations", "tree_nodes"}),
     "reference": PlannerKind("reference", plan_reference, lambda c: set(), default=ReferenceConfig()),
     "path": PlannerKind("path", plan_from_file, lambda c: {"file_path_valid"}),

@@ -5,6 +5,11 @@ Sampling is uniform over the map, rejecting occupied points, or Gaussian (Boor, 
 so samples gather near obstacle boundaries and in narrow passages. Edges join every pair of nodes between
 ``min_dist_m`` and ``max_dist_m`` apart (a KD-tree finds them) whose straight segment is collision-free at
 ``resolution_m``. The roadmap is built once and answers any number of queries (the lab's multi-query point).
+
+Lazy PRM (Bohlin & Kavraki 2000) builds the same candidate edges without checking them; a query searches
+the shortest path over the edges not yet known blocked, checks only that path's unchecked edges, drops the
+blocked ones and searches again, until a path's every edge is known free (or none is left). The answer is
+the same shortest path as checking every edge first, for a fraction of the checks.
 """
 
 from __future__ import annotations
@@ -15,10 +20,11 @@ from typing import Literal
 import numpy as np
 import scipy.sparse
 from numpy.typing import NDArray
+from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 from scipy.spatial import cKDTree
 
 from dezniro.plan.graph import dijkstra
-from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.grid import Checker
 
 Sampling = Literal["uniform", "gaussian"]
 
@@ -31,19 +37,19 @@ class Samples:
     rejected: NDArray[np.float64]
 
 
-def _uniform_points(cspace: OccupancyMap, n: int, rng: np.random.Generator) -> NDArray[np.float64]:
+def _uniform_points(cspace: Checker, n: int, rng: np.random.Generator) -> NDArray[np.float64]:
     x0, x1, y0, y1 = cspace.extent_m
     return np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
 
 
-def sample_uniform(cspace: OccupancyMap, n: int, rng: np.random.Generator) -> Samples:
+def sample_uniform(cspace: Checker, n: int, rng: np.random.Generator) -> Samples:
     """Draw ``n`` uniform points and reject the occupied ones."""
     pts = _uniform_points(cspace, n, rng)
     occ = cspace.is_occupied(pts)
     return Samples(accepted=pts[~occ], rejected=pts[occ])
 
 
-def sample_gaussian(cspace: OccupancyMap, n_pairs: int, sigma_m: float, rng: np.random.Generator) -> Samples:
+def sample_gaussian(cspace: Checker, n_pairs: int, sigma_m: float, rng: np.random.Generator) -> Samples:
     """Boor et al.'s Gaussian sampling over ``n_pairs`` pairs; rejected holds every point not kept."""
     q1 = _uniform_points(cspace, n_pairs, rng)
     q2 = q1 + rng.normal(0.0, sigma_m, q1.shape)
@@ -72,12 +78,13 @@ def candidate_pairs(points: NDArray[np.float64], min_dist_m: float, max_dist_m: 
     if len(points) < 2:
         return np.zeros((0, 2), dtype=np.intp)
     pairs = cKDTree(points).query_pairs(max_dist_m, output_type="ndarray").astype(np.intp)
-    d = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
+    x, y = points[:, 0], points[:, 1]
+    d = np.hypot(x[pairs[:, 0]] - x[pairs[:, 1]], y[pairs[:, 0]] - y[pairs[:, 1]])
     return pairs[d >= min_dist_m]
 
 
 def build_roadmap(
-    cspace: OccupancyMap, nodes: NDArray[np.float64], min_dist_m: float, max_dist_m: float, resolution_m: float
+    cspace: Checker, nodes: NDArray[np.float64], min_dist_m: float, max_dist_m: float, resolution_m: float
 ) -> Roadmap:
     """Connect the nodes: every candidate pair whose segment is free in the C-space becomes an edge."""
     pairs = candidate_pairs(nodes, min_dist_m, max_dist_m)
@@ -104,7 +111,7 @@ class Query:
     nodes: NDArray[np.float64]
 
 
-def query(roadmap: Roadmap, cspace: OccupancyMap, start: NDArray[np.float64], goal: NDArray[np.float64]) -> Query:
+def query(roadmap: Roadmap, cspace: Checker, start: NDArray[np.float64], goal: NDArray[np.float64]) -> Query:
     """Join start and goal to the roadmap and search it with Dijkstra; the roadmap itself is not changed.
 
     Start and goal connect to every visible node within ``max_dist_m`` (no minimum distance: a query point
@@ -129,3 +136,93 @@ def query(roadmap: Roadmap, cspace: OccupancyMap, start: NDArray[np.float64], go
     cost, order = dijkstra(graph.indptr, graph.indices, graph.data, s, g)
     path = nodes[order] if order else np.zeros((0, 2))
     return Query(path=path, cost_m=cost, graph=graph, nodes=nodes)
+
+
+# Lazy PRM's first pass samples each candidate edge about this far apart [m]. The C-space obstacles a 1 m
+# robot sees are at least 1 m across, so most edges that cross one are caught; the rest (those that clip a
+# corner) are left to the exact check of the search. Only speed depends on it, never the answer.
+PREFILTER_M = 1.0
+
+
+def any_point_occupied(
+    cspace: Checker, a: NDArray[np.float64], b: NDArray[np.float64], spacing_m: float
+) -> NDArray[np.bool_]:
+    """Whether any of k evenly spaced interior points of each segment a[i] → b[i] is in collision, k enough for
+    the longest at ``spacing_m``: such a segment is blocked; one with none may still be (only an exact check
+    says it is free)."""
+    if not len(a):
+        return np.zeros(0, dtype=bool)
+    d = b - a
+    k = max(1, int(np.ceil(float(np.sqrt((d * d).sum(axis=1).max())) / spacing_m)))
+    frac = (np.arange(k) + 0.5) / k
+    pts = np.empty((len(a), k, 2))
+    np.multiply(d[:, None, :], frac[None, :, None], out=pts)
+    pts += a[:, None, :]
+    return np.asarray(cspace.is_occupied(pts.reshape(-1, 2)).reshape(len(a), k).any(axis=1))
+
+
+@dataclass(frozen=True)
+class LazyQuery:
+    """A lazy query's result: the path [m] (empty if none), its cost, the candidate edges (the roadmap's and
+    the query's), which of them were checked and found free or blocked, and how many searches it took."""
+
+    path: NDArray[np.float64]
+    cost_m: float
+    nodes: NDArray[np.float64]
+    edges: NDArray[np.intp]
+    status: NDArray[np.int8]  # per edge: 0 never checked, 1 free, -1 blocked
+    searches: int
+
+
+def lazy_query(
+    cspace: Checker, nodes: NDArray[np.float64], start: NDArray[np.float64], goal: NDArray[np.float64],
+    min_dist_m: float, max_dist_m: float, resolution_m: float,
+) -> LazyQuery:
+    """Lazy PRM over ``nodes``: candidate edges as ``build_roadmap`` draws them, plus start and goal joined to
+    every node within ``max_dist_m`` (and to each other), checked only when a shortest path uses them.
+    Dijkstra is scipy's here (the lab's own runs in the checked roadmap's ``query``)."""
+    all_nodes = np.vstack([nodes, start, goal])
+    s, g = len(all_nodes) - 2, len(all_nodes) - 1
+    parts = [candidate_pairs(nodes, min_dist_m, max_dist_m)]
+    if len(nodes):
+        tree = cKDTree(nodes)
+        for q, idx in ((start, s), (goal, g)):
+            near = np.array(tree.query_ball_point(q, max_dist_m), dtype=np.intp)
+            parts.append(np.column_stack([np.full(len(near), idx), near]).astype(np.intp))
+    if np.linalg.norm(goal - start) <= max_dist_m:
+        parts.append(np.array([[s, g]], dtype=np.intp))
+    edges = np.sort(np.vstack(parts), axis=1)  # each edge (i, j) with i < j, stored once
+    # A cheap first pass: an edge with a point the checker calls occupied is blocked.
+    edges = edges[~any_point_occupied(cspace, all_nodes[edges[:, 0]], all_nodes[edges[:, 1]], PREFILTER_M)]
+    n = len(all_nodes)
+    # The graph, undirected: each edge once (row < column), searched both ways; an edge is its CSR entry,
+    # laid out here directly (edges sorted by row, then column).
+    edges = edges[np.argsort(edges[:, 0] * n + edges[:, 1], kind="stable")]
+    rows, cols = edges[:, 0], edges[:, 1]
+    lengths = np.hypot(*(all_nodes[rows] - all_nodes[cols]).T)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    graph = scipy.sparse.csr_matrix((lengths, cols, indptr), shape=(n, n))
+    status = np.zeros(len(graph.data), dtype=np.int8)
+
+    def entry(a: int, b: int) -> int:
+        i, j = min(a, b), max(a, b)
+        return int(indptr[i] + np.searchsorted(cols[indptr[i] : indptr[i + 1]], j))
+
+    searches = 0
+    while True:
+        searches += 1
+        dist, pred = csgraph_dijkstra(graph, directed=False, indices=s, return_predecessors=True)
+        found = np.isfinite(dist[g])
+        if found:
+            path_nodes = [g]
+            while path_nodes[-1] != s:
+                path_nodes.append(int(pred[path_nodes[-1]]))
+            path_nodes.reverse()
+            path_edges = np.array([entry(a, b) for a, b in zip(path_nodes[:-1], path_nodes[1:])])
+            unknown = path_edges[status[path_edges] == 0]
+        if not found or not len(unknown):
+            result = all_nodes[path_nodes] if found else np.zeros((0, 2))
+            return LazyQuery(result, float(dist[g]), all_nodes, np.column_stack([rows, cols]), status, searches)
+        free = cspace.segments_free(all_nodes[rows[unknown]], all_nodes[cols[unknown]], resolution_m)
+        status[unknown] = np.where(free, 1, -1)
+        graph.data[unknown[~free]] = np.inf  # a blocked edge is dropped: its weight becomes infinite

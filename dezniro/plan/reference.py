@@ -1,7 +1,8 @@
 """A reference for the optimal path length on a C-space: grid search with any-angle shortcutting.
 
-Dijkstra (scipy.sparse.csgraph) over the free cell centres with 16-connectivity (the 8 neighbours and the
-8 knight moves, each edge checked against the C-space), then greedy shortcutting of the grid path. The
+Dijkstra (scipy.sparse.csgraph) over the cell centres the checker calls free, with 16-connectivity (the 8
+neighbours and the 8 knight moves, each edge checked with the checker), then greedy shortcutting of the grid
+path with the same checker. The
 16-connected grid distance overestimates a straight line by at most 2.7 %, and shortcutting removes most
 of that, so the result is an upper bound on the optimum, typically within a few tenths of a percent.
 """
@@ -13,37 +14,41 @@ import scipy.sparse
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
-from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.grid import Checker, OccupancyMap
 from dezniro.plan.paths import path_length, shortcut
 
 _MOVES = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]  # half of the 16; edges are undirected
 
 
 def reference_path(
-    cspace: OccupancyMap, start: NDArray[np.float64], goal: NDArray[np.float64], resolution_m: float
+    grid: OccupancyMap, checker: Checker, start: NDArray[np.float64], goal: NDArray[np.float64],
+    resolution_m: float,
 ) -> NDArray[np.float64]:
-    """A near-optimal collision-free path (start and goal included), or an empty array if none exists."""
-    ny, nx = cspace.shape
-    free = ~cspace.occupied
+    """A near-optimal collision-free path (start and goal included) over ``grid``'s cells, every point and
+    segment checked with ``checker`` (the grid itself for the lab's pixel check), or an empty array."""
+    ny, nx = grid.shape
+    all_iy, all_ix = np.mgrid[0:ny, 0:nx]
+    free = ~checker.is_occupied(grid.cell_centres(all_ix, all_iy))
     index = np.full(free.shape, -1, dtype=np.intp)
     iy, ix = np.nonzero(free)
     index[iy, ix] = np.arange(len(iy))
-    centres = cspace.cell_centres(ix, iy)
+    centres = grid.cell_centres(ix, iy)
+    exact = checker is not grid  # the lab's pixel check needs only the knight moves checked (below)
     rows, cols = [], []
     for dx, dy in _MOVES:
         jx, jy = ix + dx, iy + dy
         ok = (jx >= 0) & (jx < nx) & (jy >= 0) & (jy < ny)
         ok[ok] = free[jy[ok], jx[ok]]
         a, b = np.flatnonzero(ok), index[jy[ok], jx[ok]]
-        if abs(dx) + abs(dy) == 3:  # a knight move passes over two more cells: check the segment
-            seg_ok = cspace.segments_free(centres[a], centres[b], resolution_m)
+        if exact or abs(dx) + abs(dy) == 3:  # a knight move passes over two more cells: check the segment
+            seg_ok = checker.segments_free(centres[a], centres[b], resolution_m)
             a, b = a[seg_ok], b[seg_ok]
         rows.append(a)
         cols.append(b)
     r, c = np.concatenate(rows), np.concatenate(cols)
     w = np.linalg.norm(centres[r] - centres[c], axis=1)
     graph = scipy.sparse.csr_matrix((w, (r, c)), shape=(len(centres), len(centres)))
-    (sx, gx), (sy, gy) = cspace.to_cell(np.array([start, goal])).__iter__()
+    (sx, gx), (sy, gy) = grid.to_cell(np.array([start, goal])).__iter__()
     s, g = index[sy, sx], index[gy, gx]
     if s < 0 or g < 0:
         return np.zeros((0, 2))
@@ -54,12 +59,16 @@ def reference_path(
     while order[-1] != s:
         order.append(int(pred[order[-1]]))
     grid_path = np.vstack([start, centres[order[::-1]], goal])
-    return shortcut(cspace, grid_path, resolution_m, densify_m=None)  # grid points are already dense
+    ends = checker.segments_free(grid_path[[0, -2]], grid_path[[1, -1]], resolution_m)
+    if not ends.all():  # start or goal cannot see its own cell's centre
+        return np.zeros((0, 2))
+    return shortcut(checker, grid_path, resolution_m, densify_m=None)  # grid points are already dense
 
 
 def reference_length_m(
-    cspace: OccupancyMap, start: NDArray[np.float64], goal: NDArray[np.float64], resolution_m: float
+    grid: OccupancyMap, checker: Checker, start: NDArray[np.float64], goal: NDArray[np.float64],
+    resolution_m: float,
 ) -> float:
     """Length [m] of ``reference_path`` (inf if the goal cannot be reached)."""
-    path = reference_path(cspace, start, goal, resolution_m)
+    path = reference_path(grid, checker, start, goal, resolution_m)
     return path_length(path) if len(path) else float("inf")

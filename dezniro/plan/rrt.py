@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.grid import Checker
 
 
 class _Tree:
@@ -48,7 +48,7 @@ class RrtResult:
 
 
 def rrt_connect(
-    cspace: OccupancyMap,
+    cspace: Checker,
     start: NDArray[np.float64],
     goal: NDArray[np.float64],
     step_m: float,

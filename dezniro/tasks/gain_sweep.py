@@ -38,7 +38,6 @@ from dezniro.tasks.arm import JOINTS, ArmTargetsParams, ArmTargetsTask, Controll
 from dezniro.tasks.base import HEADLESS, Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, simulate
 from dezniro.workers.backends import LocalBackend, available_cpus
 
-
 Gain = float | Vec3  # one gain for every joint, or one per joint (q0, q1, q2)
 
 

@@ -8,6 +8,8 @@ writes ``path.csv``.
 
 from __future__ import annotations
 
+import functools
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +22,8 @@ from dezniro import plots
 from dezniro.errors import ScenarioError
 from dezniro.io import write_text_atomic
 from dezniro.paths import ASSETS_DIR
-from dezniro.plan.grid import Footprint, OccupancyMap, dilate, load_map
+from dezniro.plan.clearance import DiscChecker, DistanceField
+from dezniro.plan.grid import Checker, Footprint, OccupancyMap, dilate, load_map
 from dezniro.plan.paths import min_clearance_m, path_length, shortcut
 from dezniro.plan.planners import (
     PLANNERS,
@@ -30,6 +33,7 @@ from dezniro.plan.planners import (
     PrmConfig,
     ReferenceConfig,
     RrtConfig,
+    Space,
     WaypointsConfig,
     read_path_csv,
 )
@@ -67,11 +71,18 @@ class QueryConfig:
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Which planner, the resolution edges are checked at, and whether to shortcut the result."""
+    """Which planner, how paths are checked, and whether to shortcut the result.
+
+    ``collision``: ``exact`` (the default) checks the robot's disc against the map's obstacle squares with a
+    distance field (``dezniro.plan.clearance``): a path it accepts never overlaps an obstacle. ``lab-pixels``
+    is the lab's check: points in the dilated pixel C-space every ``edge_resolution_m`` along a segment,
+    exact only to about a pixel.
+    """
 
     kind: Literal["waypoints", "potential", "prm", "rrt-connect", "reference", "path"]
-    edge_resolution_m: float = field(default=0.0625, metadata={"gt": 0.0, "unit": "m"})
+    edge_resolution_m: float = field(default=0.0625, metadata={"gt": 0.0, "max": 1.0, "unit": "m"})
     smooth: bool = False
+    collision: Literal["exact", "lab-pixels"] = "exact"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,6 +122,39 @@ def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[Occup
     return original, dilate(original, p.robot.footprint, p.robot.width_m + 2 * margin_m)
 
 
+@functools.lru_cache(maxsize=8)
+def _distance_field(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2) -> DistanceField:
+    return DistanceField.of(load_map(image, resolution_m, origin_m))
+
+
+@functools.lru_cache(maxsize=32)
+def _optimal_length_m(map_: MapConfig, robot: RobotConfig, query: QueryConfig, collision: str, res: float,
+                      margin_m: float, source: Path) -> float:
+    """The reference's length on this map, robot, query and check (the same for every planner and seed)."""
+    p = PlanParams(map=map_, query=query, planner=PlannerConfig(kind="reference", edge_resolution_m=res,
+                                                                collision=collision),  # type: ignore[arg-type]
+                   robot=robot)
+    _, space = space_of(p, source, margin_m)
+    return reference_length_m(space.cspace, space.checker, np.array(query.start_m), np.array(query.goal_m), res)
+
+
+def checker_radius_m(p: PlanParams, margin_m: float) -> float:
+    """The disc the exact check keeps clear: the robot's (a square's circumscribed disc) plus the margin."""
+    half = p.robot.width_m / 2
+    return (half * math.sqrt(2) if p.robot.footprint == "square" else half) + margin_m
+
+
+def space_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, Space]:
+    """The map, and the space its planners plan in: the lab's C-space and the checker ``planner.collision``
+    names (the map's distance field is computed once per map file and kept)."""
+    original, cspace = cspace_of(p, source, margin_m)
+    if p.planner.collision == "lab-pixels":
+        return original, Space(cspace, cspace)
+    image = map_path(p.map)
+    field = _distance_field(image, image.stat().st_mtime_ns, p.map.resolution_m_per_px, p.map.origin_m)
+    return original, Space(cspace, DiscChecker(original, checker_radius_m(p, margin_m), field))
+
+
 def plan_summary(m: Metrics) -> str:
     """One line: the path against the optimum, the planning time, the clearance."""
     if not m.get("path_found"):
@@ -132,22 +176,23 @@ def validate_plan(p: PlanParams, src: Path, margin_m: float, waypoints_free: boo
     section = PLANNERS[p.planner.kind].section
     if planner_config(p) is None:
         raise ScenarioError(f"{src}: key '{section}': missing; planner.kind = '{p.planner.kind}' needs it")
-    original, cspace = cspace_of(p, src, margin_m)
+    original, space = space_of(p, src, margin_m)
     what = f"{p.robot.width_m + 2 * margin_m:g} m {p.robot.footprint}"
+    checker = space.checker
     for key, point in (("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m)):
-        if cspace.is_occupied(np.array([point]))[0]:
+        if checker.is_occupied(np.array([point]))[0]:
             raise ScenarioError(
                 f"{src}: key '{key}': ({point[0]:g}, {point[1]:g}) m lies inside an obstacle of the C-space "
                 f"(the map dilated for a {what} robot); choose a free point"
             )
     if p.planner.kind == "path":
-        check_path_file(p, src, cspace, what)
+        check_path_file(p, src, checker, what)
     if waypoints_free and p.planner.kind == "waypoints" and p.waypoints is not None:
-        check_waypoints_free(p.waypoints, src, cspace, what)
+        check_waypoints_free(p.waypoints, src, checker, what)
     return original
 
 
-def check_path_file(p: PlanParams, src: Path, cspace: OccupancyMap, what: str) -> None:
+def check_path_file(p: PlanParams, src: Path, cspace: Checker, what: str) -> None:
     """A path file reads, runs from the query's start to its goal (within half a map cell), and every point
     of it is free in the C-space."""
     assert p.path is not None
@@ -170,7 +215,7 @@ def check_path_file(p: PlanParams, src: Path, cspace: OccupancyMap, what: str) -
                             f"obstacle of the C-space (the map dilated for a {what} robot)")
 
 
-def check_waypoints_free(waypoints: WaypointsConfig, src: Path, cspace: OccupancyMap, what: str) -> None:
+def check_waypoints_free(waypoints: WaypointsConfig, src: Path, cspace: Checker, what: str) -> None:
     """Every hand waypoint lies in the free C-space."""
     for i, points in enumerate(waypoints.sets):
         inside = np.flatnonzero(cspace.is_occupied(np.array(points, dtype=float).reshape(-1, 2)))
@@ -191,16 +236,16 @@ def plan_metric_names(p: PlanParams) -> set[str]:
 
 def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> tuple[Plan, OccupancyMap]:
     """Plan with the selected planner, smooth if asked, and measure against the reference."""
-    original, cspace = cspace_of(p, source, margin_m)
+    original, space = space_of(p, source, margin_m)
     start, goal = np.array(p.query.start_m), np.array(p.query.goal_m)
     res = p.planner.edge_resolution_m
     t0 = time.perf_counter()
-    plan = PLANNERS[p.planner.kind].plan(planner_config(p), cspace, start, goal, res, np.random.default_rng(seed))
+    plan = PLANNERS[p.planner.kind].plan(planner_config(p), space, start, goal, res, np.random.default_rng(seed))
     raw = plan.path
     if len(raw) and p.planner.smooth:
-        plan.path = shortcut(cspace, raw, res)
+        plan.path = shortcut(space.checker, raw, res)
     wall = time.perf_counter() - t0
-    optimal = reference_length_m(cspace, start, goal, res)
+    optimal = _optimal_length_m(p.map, p.robot, p.query, p.planner.collision, res, margin_m, source)
     found = bool(len(plan.path))
     plan.metrics.update({
         "path_found": found,
