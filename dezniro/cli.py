@@ -8,8 +8,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import time
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -45,14 +47,34 @@ class Progress:
             sys.stderr.write("\n")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, as ``git`` and ``cargo`` write them: the error and where
+    to look (argparse's own prints the usage block first)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def jobs_count(text: str) -> int:
+    """``--jobs``: 0 (one per core) or more workers, at most 1024."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of workers, got {text!r}") from None
+    if not 0 <= value <= 1024:
+        raise argparse.ArgumentTypeError(f"expected 0 (one per core) to 1024 workers, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="run-scenario", description="Run a dezniro scenario in MuJoCo and write its results."
     )
     parser.add_argument("scenario", nargs="?", help="a name from --list, or the path of a .toml scenario file")
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     parser.add_argument("--out", type=Path, help="output folder (default runs/<name>-<timestamp>/)")
-    parser.add_argument("--force", action="store_true", help="write into an existing, non-empty output folder")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the previous run in an existing output folder (its files are removed first)")
     parser.add_argument("--no-video", action="store_true", help="do not render a video")
     parser.add_argument("--seed", type=int, help="override the scenario's seed")
     parser.add_argument("--duration", type=float, help="override duration_s [s]")
@@ -61,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--width", type=int, help="video width [px]")
     parser.add_argument("--height", type=int, help="video height [px]")
     parser.add_argument("--fps", type=float, help="video frame rate [1/s]")
-    parser.add_argument("--jobs", type=int, default=0, help="worker processes for sweeps (0: one per core)")
+    parser.add_argument("--jobs", type=jobs_count, default=0, help="worker processes for sweeps (0: one per core)")
     parser.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     add_viewer_arguments(parser, live=True)
     return parser
@@ -132,9 +154,31 @@ def overrides_from(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def _terminated(signum: int, frame: Any) -> None:
+    """SIGTERM is handled as Ctrl-C: the run stops, its folder says so, nothing is half-written."""
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``run-scenario`` console script."""
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
+        signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before the run's folder exists (start-up, loading, checking)
+        print("run-scenario: interrupted before the run started; nothing was written", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    # Ctrl-C while MuJoCo and OpenGL load would land inside ctypes calls of theirs, which turn it into other
+    # errors or swallow it: it is noted instead, and acted on once they have loaded.
+    came: list[int] = []
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for sig, handler in previous.items():
+        if handler is not signal.SIG_IGN:  # a signal the process ignores stays ignored
+            signal.signal(sig, lambda signum, frame: came.append(signum))
     try:  # after argparse, so --help stays instant; MuJoCo reads MUJOCO_GL when it is imported
         from dezniro import runner, tasks
         from dezniro import scenario as scenario_mod
@@ -148,6 +192,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         why = missing or f"{type(err).__name__}: {err}"
         print(f"run-scenario: error: cannot load MuJoCo with MUJOCO_GL={backend}: {why}", file=sys.stderr)
         return 2
+    finally:
+        for sig, handler in previous.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+    if came:
+        raise KeyboardInterrupt
 
     if args.list:
         try:
@@ -170,24 +220,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     live = None
     try:
         sc = tasks.load(args.scenario, overrides_from(args))
+        runner.preflight(sc, video=not args.no_video)
         if args.view:
             live = live_view(sc, args)
-        out = runner.prepare_out_dir(args.out, args.force, sc.name)
+        out = runner.prepare_out_dir(args.out, args.force, sc.name, clear=args.force)
         try:
             report = runner.execute(sc, out.path, video=not args.no_video, progress=progress, jobs=args.jobs,
                                     live=live)
+        except KeyboardInterrupt:  # outside the task's run (which execute records itself): say so in the folder
+            runner.record_interrupted(sc, out.path)
+            progress.done()
+            print(f"run-scenario: interrupted; {out.path}/metrics.json says so", file=sys.stderr)
+            return runner.EXIT_INTERRUPTED
         finally:
             out.release()
             if live is not None:
                 live.close()
+    except runner.RunFault as err:
+        progress.done()
+        print(f"run-scenario: error: {err}", file=sys.stderr)
+        return runner.EXIT_TASK_FAILED
     except DezniroError as err:
         progress.done()
         print(f"run-scenario: error: {err}", file=sys.stderr)
         return runner.EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        progress.done()
-        print("run-scenario: interrupted before the run started", file=sys.stderr)
-        return runner.EXIT_INTERRUPTED
     progress.done()
     m = report.metrics
     if args.json:
@@ -245,7 +301,7 @@ def replay_folder(prog: str, args: argparse.Namespace) -> int:
 
 def replay_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``replay`` console script: ``replay RUN_FOLDER``."""
-    parser = argparse.ArgumentParser(prog="replay", description="Play a dezniro run folder's logged states back "
+    parser = OneLineParser(prog="replay", description="Play a dezniro run folder's logged states back "
                                      "in MuJoCo's viewer, with pause and scrubbing; it never re-simulates.")
     parser.add_argument("replay", type=Path, metavar="RUN_FOLDER", help="a folder written by run-scenario")
     add_viewer_arguments(parser, live=False)

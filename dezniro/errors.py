@@ -34,3 +34,10 @@ class SimulationDiverged(DezniroError):
 
     This is a failed *run* (exit code 1), not bad input.
     """
+
+
+class ControllerFailed(DezniroError):
+    """A controller could not compute a command mid-run (e.g. mink's QP has no solution); the run is stopped.
+
+    Like a diverged simulation, this is a failed *run* (exit code 1) with the reason, not bad input.
+    """

@@ -11,9 +11,27 @@ import ctypes.util
 import os
 
 
+def display_reachable() -> bool:
+    """Whether ``DISPLAY`` or ``WAYLAND_DISPLAY`` names a display that exists: a local X display's socket
+    (``:N`` is ``/tmp/.X11-unix/XN``), a remote one (``host:N``, which only connecting would tell), or a
+    Wayland socket. A stale variable (no server behind it) would make GLFW fail, with warnings, mid-run."""
+    display = os.environ.get("DISPLAY", "")
+    if display:
+        host, _, number = display.rpartition(":")
+        if host not in ("", "unix"):
+            return True
+        if os.path.exists(f"/tmp/.X11-unix/X{number.split('.')[0]}"):
+            return True
+    wayland = os.environ.get("WAYLAND_DISPLAY", "")
+    if wayland:
+        runtime = os.environ.get("XDG_RUNTIME_DIR", "")
+        return os.path.exists(wayland if os.path.isabs(wayland) else os.path.join(runtime, wayland))
+    return False
+
+
 def choose_backend() -> str | None:
     """The backend to use when the user set none: ``"egl"``, ``"osmesa"`` or None (use a display)."""
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+    if display_reachable():
         return None
     if ctypes.util.find_library("EGL"):
         return "egl"

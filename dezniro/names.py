@@ -37,7 +37,8 @@ def resolve(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     idx = mujoco.mj_name2id(model, kind, name)
     if idx < 0:
         valid = ", ".join(n for n in names(model, kind) if n)
-        raise ModelError(f"no {_KIND_NAMES[kind]} named '{name}' in the model; valid: {valid}")
+        raise ModelError(f"no {_KIND_NAMES[kind]} named '{name}' in the model; "
+                         + (f"valid: {valid}" if valid else f"it has no named {_KIND_NAMES[kind]}"))
     return int(idx)
 
 

@@ -21,9 +21,14 @@ from dezniro.plan.grid import Footprint, dilate, footprint_mask  # noqa: E402
 def save(fig: plt.Figure, path: Path) -> str:
     """Write a figure atomically (temp file, then rename) and close it; returns the file name."""
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        fig.savefig(tmp, dpi=100)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
     return path.name
 
 

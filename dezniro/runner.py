@@ -2,23 +2,39 @@
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import importlib.metadata
+import math
 import os
 import platform
+import shutil
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
 
+import imageio_ffmpeg
 import mujoco
 import numpy as np
 
 from dezniro import __version__
-from dezniro.errors import OutputError, SimulationDiverged
+from dezniro.errors import (
+    ControllerFailed,
+    DezniroError,
+    ModelError,
+    OutputError,
+    ScenarioError,
+    SimulationDiverged,
+    UnreachableError,
+)
 from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
+from dezniro.kinematics.ik import UnreachablePose
+from dezniro.names import resolve
 from dezniro.report import write_index, write_report
 from dezniro.report.page import SCENARIO_COPY
 from dezniro.scenario import Scenario
@@ -88,12 +104,17 @@ def create_unique(base: Path) -> Path:
     raise OutputError(f"output folders {base}-2 to -{MAX_SUFFIX - 1} all exist; clean {base.parent} up")
 
 
-def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run") -> OutDir:
+RUN_MARKERS = ("run.json", "metrics.json", "sweep.json", "tune.json")  # what a folder of a run holds
+
+
+def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear: bool = False) -> OutDir:
     """The run's output folder.
 
     Without ``out_dir`` a fresh folder ``runs/<name>-<timestamp>[-k]`` is created exclusively. A given
     ``out_dir`` is created if missing and locked for the run (``flock``, released by the OS if the run dies);
-    one that another run holds, or that has files in it (without ``force``), is an error.
+    one that another run holds, or that has files in it (without ``force``), is an error. With ``force`` and
+    ``clear`` (``run-scenario --force``) the previous run's files are removed first, so none of another
+    scenario's outputs stay beside the new ones; a folder with files but no run in it is never cleared.
     """
     if out_dir is None:
         return OutDir(create_unique(default_out_dir(name)))
@@ -113,9 +134,48 @@ def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run") -> Out
     if others and not force:
         lock.close()
         raise OutputError(f"output folder {out_dir} already exists and is not empty; pass --force to overwrite it")
+    if others and clear:
+        if not any((out_dir / marker).is_file() for marker in RUN_MARKERS):
+            lock.close()
+            raise OutputError(f"output folder {out_dir} holds files that are not a run's (no "
+                              f"{' or '.join(RUN_MARKERS)}); not clearing it: choose another --out")
+        try:
+            for path in others:
+                shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+        except OSError as err:
+            lock.close()
+            raise OutputError(f"cannot clear the previous run from {out_dir}: {err}") from err
     lock.write(f"{os.getpid()}\n")
     lock.flush()
     return OutDir(out_dir, lock)
+
+
+def preflight(scenario: Scenario, video: bool) -> None:
+    """What can be refused before anything runs or any folder is made: for a simulating task, building its
+    run (the scene, the model, the controller) and, with a video, the camera the video looks through.
+
+    Raises:
+        DezniroError: one line naming the file and the key.
+    """
+    if video:
+        try:
+            imageio_ffmpeg.get_ffmpeg_exe()
+        except RuntimeError as err:
+            raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
+    task = task_of(scenario)
+    setup_fn = getattr(task, "setup", None)
+    if setup_fn is None:
+        return
+    try:
+        setup = setup_fn(scenario)
+    except (UnreachableError, UnreachablePose):
+        return  # a pose the arm cannot reach is a result of the run (it reports the residuals), not bad input
+    camera = getattr(getattr(scenario.params, "video", None), "camera", None)
+    if video and camera is not None:
+        try:
+            resolve(setup.episode.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        except ModelError as err:
+            raise ScenarioError(f"{scenario.source}: key 'video.camera': {err}") from None
 
 
 def compiled_model_bytes(spec: mujoco.MjSpec) -> bytes:
@@ -154,15 +214,26 @@ def execute(
     header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.seed, "task": task.name}
     start = time.perf_counter()
     ctx = RunContext(out_dir=out_dir, video=video, progress=progress, jobs=jobs, live=live)
+    before = set(out_dir.iterdir())
     result: TaskResult | None = None
     try:
         result = task.run(scenario, ctx)
     except SimulationDiverged as err:
         metrics: Metrics = {**header, "success": False, "reason": str(err), "diverged": True}
         exit_code = EXIT_TASK_FAILED
+    except ControllerFailed as err:
+        metrics = {**header, "success": False, "reason": str(err)}
+        exit_code = EXIT_TASK_FAILED
     except KeyboardInterrupt:
-        metrics = {**header, "success": False, "reason": "interrupted by the user (Ctrl-C)", "interrupted": True}
+        metrics = {**header, "success": False, "reason": INTERRUPTED, "interrupted": True}
         exit_code = EXIT_INTERRUPTED
+    except OSError as err:  # a full disk, a folder gone, the video encoder killed: nothing of the run is kept
+        remove_new(out_dir, before)
+        raise RunFault(f"the run stopped: cannot write into {out_dir}: {first_line(err)}; nothing of the run was "
+                       "kept") from err
+    except BaseException:  # a defect of ours: shown as one, and nothing of the run left behind
+        remove_new(out_dir, before)
+        raise
     wall_s = time.perf_counter() - start
     if result is not None:
         success, reason = judge(scenario, result.metrics)
@@ -171,24 +242,106 @@ def execute(
         metrics = {**header, **result.metrics, "success": success}
         if reason is not None:
             metrics["reason"] = reason
-        exit_code = EXIT_SUCCESS if success else EXIT_TASK_FAILED
-    try:
-        write_json_atomic(out_dir / "metrics.json", metrics)
-        if result is not None and result.arrays:
-            write_npz_atomic(out_dir / "trajectory.npz", result.arrays)
-        if result is not None and result.spec is not None:
-            write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
-            write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
-        write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video)
-        write_report(out_dir)
-    except OSError as err:
-        raise OutputError(f"cannot write the run's results into {out_dir}: {err}") from err
+        bad = sorted(k for k, v in metrics.items() if isinstance(v, float) and not math.isfinite(v))
+        if bad:  # JSON has no NaN or infinity: such a metric is recorded as null, and the run fails saying which
+            metrics.update(dict.fromkeys(bad))
+            metrics["success"] = False
+            metrics["reason"] = f"non-finite metrics (recorded as null): {', '.join(bad)}"
+            metrics["non_finite_metrics"] = ", ".join(bad)
+        exit_code = EXIT_SUCCESS if metrics["success"] else EXIT_TASK_FAILED
+    # The results are written with Ctrl-C and SIGTERM held back, so they are complete whatever the moment;
+    # one that came meanwhile is then recorded in metrics.json and the run exits 130.
+    with deferred_signals() as pending:
+        try:
+            write_results(scenario, out_dir, metrics, result, wall_s, video)
+        except OSError as err:
+            remove_new(out_dir, before)
+            raise RunFault(f"cannot write the run's results into {out_dir}: {first_line(err)}; nothing of the run "
+                           "was kept") from err
+        if pending():
+            metrics = {**metrics, "success": False, "interrupted": True,
+                       "reason": f"{INTERRUPTED} while its results were written (they are complete)"}
+            exit_code = EXIT_INTERRUPTED
+            write_json_atomic(out_dir / "metrics.json", metrics)
+            write_report(out_dir)
     if index:
         try:
             write_index(out_dir.parent)
         except OSError:
             pass  # the folder of runs is not writable: the run's own results are complete, the index is a convenience
     return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None)
+
+
+INTERRUPTED = "interrupted by the user (Ctrl-C or SIGTERM)"
+
+
+class RunFault(DezniroError):
+    """The run could not write its outputs (a full disk, a folder deleted, the video encoder gone): exit 1,
+    and nothing of the run is left in its folder."""
+
+
+def first_line(err: BaseException) -> str:
+    """An exception's message as one line (an encoder's error carries its whole command line after it)."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def remove_new(out_dir: Path, before: set[Path]) -> None:
+    """Remove what this run added to its folder (its lock stays, for the caller to release)."""
+    try:
+        for path in set(out_dir.iterdir()) - before:
+            if path.name != LOCK_FILE:
+                shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
+    except OSError:
+        pass  # the folder itself is gone
+
+
+def record_interrupted(scenario: Scenario, out_dir: Path) -> None:
+    """After Ctrl-C outside the task's run: a folder with no results gets a metrics.json that says so (one that
+    has them keeps them: they are complete)."""
+    if (out_dir / "metrics.json").is_file():
+        return
+    task = task_of(scenario)
+    with deferred_signals(), contextlib.suppress(OSError):
+        write_json_atomic(out_dir / "metrics.json", {"scenario": scenario.name, "seed": scenario.seed,
+                                                     "task": task.name, "success": False, "interrupted": True,
+                                                     "reason": INTERRUPTED})
+
+
+def write_results(scenario: Scenario, out_dir: Path, metrics: Metrics, result: TaskResult | None, wall_s: float,
+                  video: bool) -> None:
+    """metrics.json, the trajectory, the model, run.json with the scenario's copy, and the report."""
+    write_json_atomic(out_dir / "metrics.json", metrics)
+    if result is not None and result.arrays:
+        write_npz_atomic(out_dir / "trajectory.npz", result.arrays)
+    if result is not None and result.spec is not None:
+        write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
+        write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
+    write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video)
+    write_report(out_dir)
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[Callable[[], bool]]:
+    """Inside the block, Ctrl-C (SIGINT) and SIGTERM are noted instead of acted on (in the main thread, where
+    Python runs signal handlers); yields a function that says whether one came. The handlers before are
+    restored on leaving: the caller records a noted signal itself."""
+    held = (signal.SIGINT, signal.SIGTERM)
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    came: list[int] = []
+    # A signal the process ignores (a background job's SIGINT) stays ignored.
+    previous = {s: signal.getsignal(s) for s in held}
+    for s, handler in previous.items():
+        if handler is not signal.SIG_IGN:
+            signal.signal(s, lambda signum, frame: came.append(signum))
+    try:
+        yield lambda: bool(came)
+    finally:
+        for s, handler in previous.items():
+            if handler is not None:
+                signal.signal(s, handler)
 
 
 def criteria_record(scenario: Scenario, metrics: Metrics) -> list[dict[str, Any]]:

@@ -102,6 +102,11 @@ def test_existing_output_folder_needs_force(tmp_path):
     keep.write_text("precious")
     assert_one_line_error(run_cli("arm-pid", "--out", str(out), "--no-video"), "already exists", "--force")
     assert keep.read_text() == "precious"
+    # --force replaces a previous run; a folder with other files in it is never cleared (tests/test_faults.py)
+    assert_one_line_error(run_cli("arm-pid", "--out", str(out), "--no-video", "--force"), "not a run's")
+    assert keep.read_text() == "precious"
+    keep.unlink()
+    assert run_cli("arm-pid", "--out", str(out), "--no-video").returncode == 0
     assert run_cli("arm-pid", "--out", str(out), "--no-video", "--force").returncode == 0
 
 

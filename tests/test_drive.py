@@ -76,15 +76,17 @@ def test_a_stall_is_where_the_base_stopped_and_never_at_the_goal():
     assert driving.first_stall(t[:200], xy[:200], np.zeros(200, dtype=bool)) is None, "never 5 s without moving"
 
 
-def test_clearance_along_equals_the_distance_to_one_square():
-    occ = np.zeros((50, 50), dtype=bool)
-    occ[20, 30] = True  # the square [3.0, 3.1] x [2.0, 2.1] m
+def test_clearance_along_equals_the_distance_to_one_square_or_the_maps_edge():
+    occ = np.zeros((100, 100), dtype=bool)
+    occ[50, 50] = True  # the square [5.0, 5.1] x [5.0, 5.1] m, at least 4.9 m from the map's edges
     grid = OccupancyMap(occ, 0.1, (0.0, 0.0))
-    pts = np.array([[3.05, 1.0], [1.0, 2.05], [2.0, 1.0], [3.05, 2.05]])
-    expected = np.array([1.0, 2.0, math.hypot(1.0, 1.0), 0.0]) - 0.25
+    pts = np.array([[5.05, 3.0], [3.0, 5.05], [4.0, 4.0], [5.05, 5.05]])
+    expected = np.array([2.0, 2.0, math.hypot(1.0, 1.0), 0.0]) - 0.25
     np.testing.assert_allclose(clearance_along(grid, pts, 0.25), expected, atol=1e-12)
+    # Nearer the map's edge than any obstacle: the edge counts (the outside of the map is occupied).
+    np.testing.assert_allclose(clearance_along(grid, np.array([[0.4, 5.05]]), 0.25), [0.4 - 0.25], atol=1e-12)
     empty = OccupancyMap(np.zeros((10, 10), dtype=bool), 0.1, (0.0, 0.0))
-    assert min_clearance_m(empty, pts[:2], 0.5) == math.inf, "a map without obstacles has no nearest one"
+    assert min_clearance_m(empty, np.array([[0.5, 0.3], [0.5, 0.6]]), 0.1) == pytest.approx(0.3 - 0.1)
 
 
 def test_pursuit_searches_a_window_first_and_finds_the_same_point():

@@ -83,7 +83,7 @@ def test_out_of_range_numbers(tmp_path, pattern, new, key, expected):
 
 def test_negative_mass(tmp_path):
     text = replace(r'^scene = .*$', 'scene = "arm3/scene.xml"\nbody_mass_kg = { ee = -30.0 }')
-    expect_error(write(tmp_path, text), "key 'model.body_mass_kg.ee'", "> 0")
+    expect_error(write(tmp_path, text), "key 'model.body_mass_kg.ee'", ">= 0.001 kg")
 
 
 def test_unknown_body_in_mass_edit_lists_bodies(tmp_path):

@@ -131,7 +131,7 @@ def test_a_pd_loop_only_loses_energy_and_a_diverging_row_is_a_result(tmp_path, m
     from dezniro.tasks import load
     from dezniro.tasks.gain_sweep import _run_row, row_scenario
 
-    sweep = load("arm-gain-sweep", ["duration_s=2.0"])
+    sweep = load("arm-gain-sweep", ["duration_s=3.0"])
     row = sweep.params.sweep.rows[7]
     arrays = _run_row(row_scenario(sweep, row))
     assert float(arrays["energy_growth"]) < 1e-9
@@ -145,7 +145,7 @@ def test_a_pd_loop_only_loses_energy_and_a_diverging_row_is_a_result(tmp_path, m
     monkeypatch.setattr(asset, "ASSETS_DIR", tmp_path)
     arrays = _run_row(row_scenario(sweep, row))
     diverged_s = float(arrays["diverged_s"])
-    assert 0.0 < diverged_s < 2.0
-    assert len(arrays["time"]) == round(2.0 / 0.002) + 1 and np.all(np.isfinite(arrays["qpos"]))
+    assert 0.0 < diverged_s < 3.0
+    assert len(arrays["time"]) == round(3.0 / 0.002) + 1 and np.all(np.isfinite(arrays["qpos"]))
     measured = [measure(arrays["time"], arrays["qpos"][:, j], float(arrays["target/q_ref"][-1, j])) for j in range(3)]
     assert row_classes(measured, 2.0, diverged=True) == ("unstable",)

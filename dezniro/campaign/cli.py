@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dezniro.cli import OneLineParser
 from dezniro.errors import DezniroError
 
 
@@ -22,7 +23,7 @@ def check_jobs(jobs: int | None) -> None:
 
 
 def sweep_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="run-sweep", description="Run a scenario over a grid of keys and seeds, "
+    p = OneLineParser(prog="run-sweep", description="Run a scenario over a grid of keys and seeds, "
                                 "each run in its own folder, with aggregates (sweep.csv, summary.md/.json, plots).")
     p.add_argument("scenario", nargs="?", help="a scenario (name or .toml path) or a campaign from --list")
     p.add_argument("--list", action="store_true", help="list the shipped campaigns and exit")
@@ -105,7 +106,7 @@ def tune_main(argv: Sequence[str] | None = None) -> int:
     from dezniro.campaign.tune import make_objective, read_tuning, run_tuning, tuning_files
     from dezniro.workers.backends import make_backend
 
-    p = argparse.ArgumentParser(prog="run-tune", description="Tune scenario keys with differential evolution, "
+    p = OneLineParser(prog="run-tune", description="Tune scenario keys with differential evolution, "
                                 "each candidate a run in physics; compare the best with the scenario as it is.")
     p.add_argument("scenario", nargs="?", help="a scenario (the baseline), or a tuning from --list")
     p.add_argument("--list", action="store_true", help="list the shipped tunings and exit")

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.control.cartesian import PoseTrajectory, min_jerk
+from dezniro.errors import ControllerFailed
 from dezniro.kinematics.twist import dpinv_apply, padded, twist
 from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
 
@@ -178,7 +179,10 @@ class MinkVelocity:
         p_des, q_des, _ = self.reference.at(data.time + self.dt)
         self.cfg.update(data.qpos.copy())
         self.task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(q_des), p_des))
-        v = mink.solve_ik(self.cfg, [self.task], self.dt, "daqp", damping=self.damping, limits=self.limits)
+        try:
+            v = mink.solve_ik(self.cfg, [self.task], self.dt, "daqp", damping=self.damping, limits=self.limits)
+        except mink.NoSolutionFound as err:
+            raise ControllerFailed(f"mink's differential IK has no solution at t = {data.time:.3f} s: {err}") from None
         return self.arm.limit(v[self.arm.dofs], data.qpos[self.arm.qadr])
 
 

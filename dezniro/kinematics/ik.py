@@ -73,8 +73,13 @@ class ArmIk:
         frozen += [d for d in range(model.nv) if d not in self._dofs[side] and d not in frozen]
         constraints = [mink.DofFreezingTask(model, dof_indices=frozen)]
         for _ in range(MAX_ITERATIONS):
-            vel = mink.solve_ik(cfg, [tcp, posture], IK_DT_S, "daqp", damping=1e-3, limits=self._limits,
-                                constraints=constraints)
+            try:
+                vel = mink.solve_ik(cfg, [tcp, posture], IK_DT_S, "daqp", damping=1e-3, limits=self._limits,
+                                    constraints=constraints)
+            except mink.NoSolutionFound as qp:  # the QP is infeasible here (e.g. at a joint limit)
+                raise UnreachablePose(
+                    f"{side} arm cannot reach xyz = [{', '.join(f'{v:g}' for v in xyz)}] m with rpy = "
+                    f"[{', '.join(f'{v:g}' for v in rpy)}] rad: mink's IK has no solution ({qp})") from None
             cfg.integrate_inplace(vel, IK_DT_S)
             err = tcp.compute_error(cfg)
             if np.linalg.norm(err[:3]) < POSITION_TOLERANCE_M and np.linalg.norm(err[3:]) < ORIENTATION_TOLERANCE_RAD:

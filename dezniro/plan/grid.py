@@ -130,14 +130,23 @@ def load_map(path: Path, resolution_m: float, origin_m: tuple[float, float]) -> 
     if not path.is_file():
         raise ScenarioError(f"map {path}: no such file")
     try:
-        image = iio.imread(path)
-    except Exception as err:  # imageio raises several types for unreadable files
-        raise ScenarioError(f"map {path}: cannot read the image: {err}") from err
-    if image.ndim == 3:
-        image = image[..., :3].mean(axis=2)
-    if image.ndim != 2 or min(image.shape) < 2:
+        image = np.asarray(iio.imread(path))
+    except Exception as err:  # imageio raises several types for unreadable files, with install hints after
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ScenarioError(f"map {path}: cannot read the image: {first}") from err
+    # Brightness in 0..1 whatever the bit depth: a 1-bit image reads as booleans (True is white), 8- and
+    # 16-bit as integers up to their type's maximum, a float image as 0..1.
+    if image.dtype == bool:
+        brightness = image.astype(float)
+    elif np.issubdtype(image.dtype, np.integer):
+        brightness = image.astype(float) / float(np.iinfo(image.dtype).max)
+    else:
+        brightness = image.astype(float)
+    if brightness.ndim == 3:  # grey + alpha (LA): the grey; RGB or RGBA: the mean of the colours
+        brightness = brightness[..., 0] if brightness.shape[2] == 2 else brightness[..., :3].mean(axis=2)
+    if brightness.ndim != 2 or min(brightness.shape) < 2:
         raise ScenarioError(f"map {path}: expected a 2-D image, got shape {image.shape}")
-    occupied = np.asarray(image < OCCUPIED_BELOW)[::-1].copy()  # row 0 of the image is the top
+    occupied = np.asarray(brightness < OCCUPIED_BELOW / 255)[::-1].copy()  # row 0 of the image is the top
     return OccupancyMap(occupied=occupied, resolution_m=float(resolution_m), origin_m=origin_m)
 
 

@@ -25,20 +25,24 @@ def densify(path: NDArray[np.float64], step_m: float) -> NDArray[np.float64]:
 
 
 def clearance_along(original: OccupancyMap, points: NDArray[np.float64], robot_radius_m: float) -> NDArray[np.float64]:
-    """Gap [m] between the robot's edge and the nearest obstacle cell of the original map at each point.
+    """Gap [m] between the robot's edge and the nearest obstacle cell of the original map at each point, or
+    the map's edge if nearer (the outside of the map counts as occupied, as everywhere in planning).
 
     Exact point-to-square distances to the nine nearest obstacle cells, minus the robot radius; negative
-    means the robot would overlap an obstacle by that much.
+    means the robot would overlap an obstacle (or leave the map) by that much.
     """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    x0, x1, y0, y1 = original.extent_m
+    border = np.minimum(np.minimum(pts[:, 0] - x0, x1 - pts[:, 0]), np.minimum(pts[:, 1] - y0, y1 - pts[:, 1]))
     iy, ix = np.nonzero(original.occupied)
     centres = original.cell_centres(ix, iy)
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if not len(centres):  # a map without obstacles
-        return np.full(len(pts), np.inf)
+    if not len(centres):  # a map without obstacles: only its edge
+        return np.asarray(border - robot_radius_m)
     _, nearest = cKDTree(centres).query(pts, k=min(9, len(centres)))
     nearest = nearest.reshape(len(pts), -1)
     gap = np.abs(centres[nearest] - pts[:, None, :]) - original.resolution_m / 2
-    return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1) - robot_radius_m)
+    obstacle = np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1)
+    return np.asarray(np.minimum(obstacle, border) - robot_radius_m)
 
 
 def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_radius_m: float) -> float:

@@ -49,7 +49,7 @@ class Plan:
 class WaypointsConfig:
     """Hand-placed waypoint sets between start and goal; the run reports each one's length and validity."""
 
-    sets: tuple[tuple[Vec2, ...], ...] = field(metadata={"min_len": 1})
+    sets: tuple[tuple[Vec2, ...], ...] = field(metadata={"min_len": 1, "min": -1e4, "max": 1e4, "unit": "m"})
 
 
 @dataclass(frozen=True)
@@ -57,14 +57,14 @@ class PotentialConfig:
     """Potential-field gains and limits (dezniro.plan.potential)."""
 
     variant: potential.Variant
-    k_att: float = field(metadata={"gt": 0.0})
-    k_rep: float = field(metadata={"min": 0.0})
-    step_m: float = field(default=0.05, metadata={"gt": 0.0, "unit": "m"})
-    max_steps: int = field(default=5000, metadata={"min": 1})
-    influence_m: float = field(default=2.0, metadata={"gt": 0.0, "unit": "m"})
-    goal_tolerance_m: float = field(default=0.2, metadata={"gt": 0.0, "unit": "m"})
-    stall_window: int = field(default=40, metadata={"min": 2})
-    stall_distance_m: float = field(default=0.1, metadata={"gt": 0.0, "unit": "m"})
+    k_att: float = field(metadata={"gt": 0.0, "max": 1e6, "unit": "1"})
+    k_rep: float = field(metadata={"min": 0.0, "max": 1e6, "unit": "m (the 1/d law) or m² (1/d²)"})
+    step_m: float = field(default=0.05, metadata={"gt": 0.0, "max": 10.0, "unit": "m"})
+    max_steps: int = field(default=5000, metadata={"min": 1, "max": 1_000_000})
+    influence_m: float = field(default=2.0, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
+    goal_tolerance_m: float = field(default=0.2, metadata={"gt": 0.0, "max": 5.0, "unit": "m"})
+    stall_window: int = field(default=40, metadata={"min": 2, "max": 1_000_000})
+    stall_distance_m: float = field(default=0.1, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
 
 
 @dataclass(frozen=True)
@@ -91,8 +91,8 @@ class PrmConfig:
 class RrtConfig:
     """RRT-Connect step [m] and iteration limit."""
 
-    step_m: float = field(default=1.0, metadata={"gt": 0.0, "unit": "m"})
-    max_iterations: int = field(default=5000, metadata={"min": 1})
+    step_m: float = field(default=1.0, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
+    max_iterations: int = field(default=5000, metadata={"min": 1, "max": 1_000_000})
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,9 @@ def reference_path(
     index[iy, ix] = np.arange(len(iy))
     centres = grid.cell_centres(ix, iy)
     exact = checker is not grid  # the lab's pixel check needs only the knight moves checked (below)
+    # With the exact check, a move between two centres whose clearances add up to its length is free for sure
+    # (the two discs cover it): only the others are checked.
+    clearance = checker.clearance(centres) if exact and hasattr(checker, "clearance") else None
     rows, cols = [], []
     for dx, dy in _MOVES:
         jx, jy = ix + dx, iy + dy
@@ -41,7 +44,10 @@ def reference_path(
         ok[ok] = free[jy[ok], jx[ok]]
         a, b = np.flatnonzero(ok), index[jy[ok], jx[ok]]
         if exact or abs(dx) + abs(dy) == 3:  # a knight move passes over two more cells: check the segment
-            seg_ok = checker.segments_free(centres[a], centres[b], resolution_m)
+            seg_ok = np.ones(len(a), dtype=bool)
+            unsure = (np.flatnonzero(clearance[a] + clearance[b] < np.hypot(dx, dy) * grid.resolution_m)
+                      if clearance is not None else np.arange(len(a)))
+            seg_ok[unsure] = checker.segments_free(centres[a[unsure]], centres[b[unsure]], resolution_m)
             a, b = a[seg_ok], b[seg_ok]
         rows.append(a)
         cols.append(b)

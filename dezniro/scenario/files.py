@@ -62,6 +62,8 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:
+        raise ScenarioError(f"--set {key}: the value is nested too deeply to be a scenario value") from None
     return parts, value
 
 
@@ -102,6 +104,9 @@ def read(path: Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
         raise ScenarioError(f"{source}: malformed TOML: {err}") from err
     except (OSError, UnicodeDecodeError) as err:
         raise ScenarioError(f"{source}: cannot read: {err}") from err
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply to be a scenario file (arrays or tables thousands "
+                            "deep)") from None
     for text in overrides:
         parts, value = parse_override(text)
         apply_override(data, parts, value, source)
@@ -155,6 +160,6 @@ def describe(path: Path) -> str:
     """A scenario's one-line description, without validating it (for ``--list``)."""
     try:
         data: Mapping[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, OSError) as err:
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, RecursionError) as err:
         return f"(unreadable: {err})"
     return str(data.get("description", ""))

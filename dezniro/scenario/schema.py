@@ -9,11 +9,13 @@ a key that the task does not read is an unknown key, not silently ignored.
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 P = TypeVar("P")
+NAME = re.compile(r"[^/\\\x00]{1,100}")  # a folder name: no path separator
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,13 @@ class Common:
     success: tuple[Criterion, ...] = ()
     expect: Expect = Expect()
     ci: CiConfig = CiConfig()
+
+    def check(self) -> tuple[str, str] | None:
+        """A name is a plain folder name (runs go to ``runs/<name>-<time>``): no path separator, not hidden."""
+        if self.name and (not NAME.fullmatch(self.name) or self.name.startswith(".")):
+            return "name", (f"expected a folder name of 1 to 100 characters, without '/' or '\\' and not "
+                            f"starting with '.', got {self.name!r}")
+        return None
 
 
 @dataclass(frozen=True)

@@ -87,9 +87,13 @@ def _convert(tp: Any, value: Any, key: str, ctx: _Ctx, meta: Mapping[str, Any]) 
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             ctx.fail(key, f"expected a number, got {value!r}")
-        if not math.isfinite(value):
-            ctx.fail(key, f"expected a finite number, got {value!r}")
-        return _check_bounds(float(value), key, ctx, meta)
+        try:
+            number = float(value)
+        except OverflowError:  # a TOML integer beyond a float's range
+            ctx.fail(key, f"expected a finite number{_range(meta)}, got an integer of {len(str(abs(value)))} digits")
+        if not math.isfinite(number):
+            ctx.fail(key, f"expected a finite number{_range(meta)}, got {value!r}")
+        return _check_bounds(number, key, ctx, meta)
     if tp is str:
         if not isinstance(value, str):
             ctx.fail(key, f"expected a string, got {value!r}")
@@ -134,6 +138,17 @@ def _shaped_like(tp: Any, value: Any) -> bool:
     if origin is tuple:
         return isinstance(value, list)
     return isinstance(value, dict)
+
+
+def _range(meta: Mapping[str, Any]) -> str:
+    """`` from LO to HI UNIT`` as the field's metadata states it (empty without bounds)."""
+    lo = meta.get("min", meta.get("gt"))
+    hi = meta.get("max")
+    if lo is None and hi is None:
+        return ""
+    unit = f" {meta['unit']}" if "unit" in meta else ""
+    return f" from {lo:g} to {hi:g}{unit}" if lo is not None and hi is not None else (
+        f" >= {lo:g}{unit}" if lo is not None else f" <= {hi:g}{unit}")
 
 
 def _check_bounds(value: float, key: str, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:

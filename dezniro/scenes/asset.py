@@ -21,7 +21,7 @@ class ModelConfig:
     """
 
     scene: str
-    body_mass_kg: dict[str, float] = field(default_factory=dict, metadata={"gt": 0.0, "unit": "kg"})
+    body_mass_kg: dict[str, float] = field(default_factory=dict, metadata={"min": 0.001, "max": 1000.0, "unit": "kg"})
 
 
 def scene_path(scene: str) -> Path:

@@ -40,7 +40,7 @@ class BrickConfig:
     yaw_deg: float = field(default=0.0, metadata={"min": -180.0, "max": 180.0, "unit": "deg"})
     size_m: Vec3 = field(default=(0.09, 0.06, 0.25), metadata={"min": 0.01, "max": 1.0, "unit": "m"})
     mass_kg: float = field(default=0.5, metadata={"gt": 0.0, "max": 50.0, "unit": "kg"})
-    friction: float = field(default=1.0, metadata={"min": 0.0, "max": 5.0})
+    friction: float = field(default=1.0, metadata={"min": 0.0, "max": 5.0, "unit": "1"})
     perturb_xy_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.05, "unit": "m"})
     perturb_yaw_deg: float = field(default=0.0, metadata={"min": 0.0, "max": 45.0, "unit": "deg"})
 
@@ -59,7 +59,7 @@ class WallConfig:
     columns: int = field(metadata={"min": 1, "max": 20})
     brick_size_m: Vec3 = field(default=(0.1, 0.05, 0.05), metadata={"min": 0.01, "max": 1.0, "unit": "m"})
     mass_kg: float = field(default=0.1, metadata={"gt": 0.0, "max": 20.0, "unit": "kg"})
-    friction: float = field(default=0.8, metadata={"min": 0.0, "max": 5.0})
+    friction: float = field(default=0.8, metadata={"min": 0.0, "max": 5.0, "unit": "1"})
     yaw_deg: float = field(default=0.0, metadata={"min": -180.0, "max": 180.0, "unit": "deg"})
     gap_m: float = field(default=0.001, metadata={"min": 0.0, "max": 0.02, "unit": "m"})  # the head joint
 
@@ -80,7 +80,7 @@ class SpongeConfig:
     z_m: float = field(default=TABLE_TOP_Z_M, metadata={"min": 0.0, "max": 3.0, "unit": "m"})
     size_m: Vec3 = field(default=(0.10, 0.07, 0.04), metadata={"min": 0.01, "max": 0.5, "unit": "m"})
     mass_kg: float = field(default=0.05, metadata={"gt": 0.0, "max": 2.0, "unit": "kg"})
-    friction: float = field(default=1.0, metadata={"min": 0.0, "max": 5.0})
+    friction: float = field(default=1.0, metadata={"min": 0.0, "max": 5.0, "unit": "1"})
     softness_s: float = field(default=0.03, metadata={"min": 0.004, "max": 0.5, "unit": "s"})  # solref timeconst
 
 

@@ -33,7 +33,7 @@ class VideoConfig:
     camera: str = "overview"
     width: int = field(default=640, metadata={"min": 16, "max": 3840})
     height: int = field(default=480, metadata={"min": 16, "max": 2160})
-    fps: float = field(default=30.0, metadata={"gt": 0.0, "max": 240.0})
+    fps: float = field(default=30.0, metadata={"gt": 0.0, "max": 240.0, "unit": "1/s"})
     shadows: bool = False
     reflections: bool = False
     quality: int = field(default=7, metadata={"min": 1, "max": 10})  # imageio-ffmpeg's 1..10 scale

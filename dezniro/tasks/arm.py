@@ -70,10 +70,10 @@ class TargetsConfig:
     ``elbow-down`` (then the nearest of those).
     """
 
-    xyz_m: tuple[Vec3, ...] = field(metadata={"min_len": 1})
-    move_s: float = field(metadata={"min": 0.0, "unit": "s"})
-    hold_s: float = field(metadata={"gt": 0.0, "unit": "s"})
-    settle_window_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
+    xyz_m: tuple[Vec3, ...] = field(metadata={"min_len": 1, "min": -10.0, "max": 10.0, "unit": "m"})
+    move_s: float = field(metadata={"min": 0.0, "max": 3600.0, "unit": "s"})
+    hold_s: float = field(metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
+    settle_window_s: float = field(default=0.5, metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
     ik_solution: Literal["nearest", "elbow-up", "elbow-down"] = "nearest"
 
     def check(self) -> tuple[str, str] | None:

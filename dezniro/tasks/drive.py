@@ -38,6 +38,7 @@ from dezniro.tasks.base import (
 )
 from dezniro.tasks.plan import (
     PlanParams,
+    finite_or_none,
     make_plan,
     plan_metric_names,
     plan_summary,
@@ -60,10 +61,10 @@ REST_SINK_M = 1.2e-4
 class DriveConfig:
     """Path following in MuJoCo: pure pursuit gains, and the margin the plan keeps from obstacles."""
 
-    lookahead_m: float = field(default=0.6, metadata={"gt": 0.0, "unit": "m"})
-    speed_m_s: float = field(default=0.6, metadata={"gt": 0.0, "unit": "m/s"})
-    goal_tolerance_m: float = field(default=0.15, metadata={"gt": 0.0, "unit": "m"})
-    safety_margin_m: float = field(default=0.25, metadata={"min": 0.0, "unit": "m"})
+    lookahead_m: float = field(default=0.6, metadata={"gt": 0.0, "max": 10.0, "unit": "m"})
+    speed_m_s: float = field(default=0.6, metadata={"gt": 0.0, "max": 2.0, "unit": "m/s"})  # 2 m/s: a run
+    goal_tolerance_m: float = field(default=0.15, metadata={"gt": 0.0, "max": 5.0, "unit": "m"})
+    safety_margin_m: float = field(default=0.25, metadata={"min": 0.0, "max": 5.0, "unit": "m"})
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -167,7 +168,7 @@ class DriveTask:
             "sharp_turns": turns.sharper_than(driving.SHARP_TURN_RAD),
             "turns": len(turns.change_rad),
             "peak_yaw_rate_rad_s": float(np.abs(rate).max()) if rate.size else 0.0,
-            "driven_min_clearance_m": float(clearance.min()),
+            "driven_min_clearance_m": finite_or_none(float(clearance.min())),
             "first_contact_s": round(float(t[touched[0]]), 9) if touched.size else None,
             "stalled": stall is not None,
             "stall_s": round(stall.time_s, 9) if stall is not None else None,
@@ -207,8 +208,9 @@ class DriveTask:
         reached = f"goal reached at {m['time_to_goal_s']} s" if m["reached_goal"] else "goal not reached"
         drove = (f"; drove it: {reached}, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
                  f"{m['sharp_turns']} turns sharper than 30°, "
-                 f"driven clearance {float(m['driven_min_clearance_m']):+.3f} m, "  # type: ignore[arg-type]
-                 f"{m['base_obstacle_contacts']} base-obstacle contacts")
+                 + (f"driven clearance {float(m['driven_min_clearance_m']):+.3f} m, "  # type: ignore[arg-type]
+                    if m["driven_min_clearance_m"] is not None else "no obstacle on the map, ")
+                 + f"{m['base_obstacle_contacts']} base-obstacle contacts")
         return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=plan_summary(m) + drove,
                           hint=self.where(m, arrays), sim_time_s=p.duration_s)
 

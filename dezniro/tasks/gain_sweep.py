@@ -21,10 +21,11 @@ from numpy.typing import NDArray
 
 from dezniro import plots
 from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP
-from dezniro.errors import SimulationDiverged
+from dezniro.errors import ScenarioError, SimulationDiverged, UnreachableError
 from dezniro.io import write_text_atomic
 from dezniro.metrics.step_response import (
     ENERGY_GROWTH,
+    STILL_MOVING_FRACTION,
     RowClass,
     StepResponse,
     energy_growth,
@@ -70,10 +71,10 @@ class SweepConfig:
     the settling time beyond which a stable row is called slow (default 2 s: the lab's move time between
     targets, so a slower controller is still settling when the next move starts)."""
 
-    step_xyz_m: Vec3
+    step_xyz_m: Vec3 = field(metadata={"min": -10.0, "max": 10.0, "unit": "m"})
     rows: tuple[GainRow, ...] = field(metadata={"min_len": 1})
     ik_solution: Literal["nearest", "elbow-up", "elbow-down"] = "elbow-up"
-    video_row: int = field(default=0, metadata={"min": 0})  # 0: the last row
+    video_row: int = field(default=0, metadata={"min": 0, "max": 1000})  # 0: the last row
     jobs: int = field(default=0, metadata={"min": 0, "max": 64})
     slow_settling_s: float = field(default=2.0, metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
 
@@ -187,7 +188,18 @@ class GainSweepTask:
     Params: ClassVar[type] = GainSweepParams
 
     def validate(self, scenario: Scenario[GainSweepParams]) -> None:
-        ArmTargetsTask().validate(row_scenario(scenario, scenario.params.sweep.rows[0]))
+        p = scenario.params
+        # A row is judged slow if it settles after slow_settling_s, and settled only if it stays in the band
+        # over the window's last 10 %: the window must be long enough to see both.
+        need = p.sweep.slow_settling_s / (1 - STILL_MOVING_FRACTION)
+        if p.duration_s < need:
+            raise ScenarioError(
+                f"{scenario.source}: key 'duration_s': expected at least {need:.3g} s (a row must be seen to settle "
+                f"by sweep.slow_settling_s = {p.sweep.slow_settling_s:g} s and then stay), got {p.duration_s:g}")
+        try:
+            ArmTargetsTask().validate(row_scenario(scenario, scenario.params.sweep.rows[0]))
+        except UnreachableError as err:  # the row's target is the sweep's step: name the sweep's own key
+            raise UnreachableError(str(err).replace("key 'targets.xyz_m[0]'", "key 'sweep.step_xyz_m'")) from None
 
     def metric_names(self, scenario: Scenario[GainSweepParams]) -> set[str]:
         rows = scenario.params.sweep.rows

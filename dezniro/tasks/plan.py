@@ -49,15 +49,15 @@ class MapConfig:
     """The map image (relative to ``assets/``, or absolute), its scale and the world position of its corner."""
 
     image: str
-    resolution_m_per_px: float = field(metadata={"gt": 0.0, "unit": "m/px"})
-    origin_m: Vec2 = (-10.1, -10.1)
+    resolution_m_per_px: float = field(metadata={"gt": 0.0, "max": 10.0, "unit": "m/px"})
+    origin_m: Vec2 = field(default=(-10.1, -10.1), metadata={"min": -1e4, "max": 1e4, "unit": "m"})
 
 
 @dataclass(frozen=True)
 class RobotConfig:
     """The robot's footprint for the C-space: a disc of diameter ``width_m`` or a square of that side."""
 
-    width_m: float = field(default=1.0, metadata={"gt": 0.0, "unit": "m"})
+    width_m: float = field(default=1.0, metadata={"gt": 0.0, "max": 10.0, "unit": "m"})
     footprint: Footprint = "disc"
 
 
@@ -65,8 +65,8 @@ class RobotConfig:
 class QueryConfig:
     """Start and goal [m]."""
 
-    start_m: Vec2
-    goal_m: Vec2
+    start_m: Vec2 = field(metadata={"min": -1e4, "max": 1e4, "unit": "m"})
+    goal_m: Vec2 = field(metadata={"min": -1e4, "max": 1e4, "unit": "m"})
 
 
 @dataclass(frozen=True)
@@ -155,13 +155,21 @@ def space_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[Occupa
     return original, Space(cspace, DiscChecker(original, checker_radius_m(p, margin_m), field))
 
 
+def finite_or_none(value: float) -> float | None:
+    """A clearance with no obstacle on the map is infinite: recorded as None (JSON has no infinity)."""
+    return value if math.isfinite(value) else None
+
+
 def plan_summary(m: Metrics) -> str:
     """One line: the path against the optimum, the planning time, the clearance."""
     if not m.get("path_found"):
         return f"no path (planned for {float(m['planning_wall_s']):.3f} s)"  # type: ignore[arg-type]
-    return (f"path {float(m['path_length_m']):.2f} m = {float(m['length_ratio']):.3f} x optimal "  # type: ignore[arg-type]
-            f"({float(m['optimal_length_m']):.2f} m), planned in {float(m['planning_wall_s']):.3f} s, "  # type: ignore[arg-type]
-            f"min clearance {float(m['min_clearance_m']):+.3f} m")  # type: ignore[arg-type]
+    ratio = (f" = {float(m['length_ratio']):.3f} x optimal ({float(m['optimal_length_m']):.2f} m)"  # type: ignore[arg-type]
+             if m.get("length_ratio") is not None else "")
+    clearance = (f"min clearance {float(m['min_clearance_m']):+.3f} m"  # type: ignore[arg-type]
+                 if m.get("min_clearance_m") is not None else "no obstacle on the map")
+    return (f"path {float(m['path_length_m']):.2f} m{ratio}, planned in "  # type: ignore[arg-type]
+            f"{float(m['planning_wall_s']):.3f} s, {clearance}")  # type: ignore[arg-type]
 
 
 def write_path_csv(path_file: Path, path: NDArray[np.float64]) -> None:
@@ -179,6 +187,17 @@ def validate_plan(p: PlanParams, src: Path, margin_m: float, waypoints_free: boo
     original, space = space_of(p, src, margin_m)
     what = f"{p.robot.width_m + 2 * margin_m:g} m {p.robot.footprint}"
     checker = space.checker
+    x0, x1, y0, y1 = original.extent_m
+    points = [("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m)]
+    if p.planner.kind == "waypoints" and p.waypoints is not None:
+        points += [(f"waypoints.sets[{i}][{j}]", w) for i, s in enumerate(p.waypoints.sets) for j, w in enumerate(s)]
+    for key, (x, y) in points:
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise ScenarioError(f"{src}: key '{key}': ({x:g}, {y:g}) m lies outside the map (x from {x0:g} to "
+                                f"{x1:g} m, y from {y0:g} to {y1:g} m)")
+    if np.linalg.norm(np.subtract(p.query.goal_m, p.query.start_m)) < p.map.resolution_m_per_px:
+        raise ScenarioError(f"{src}: key 'query.goal_m': the goal is the start (within a map cell, "
+                            f"{p.map.resolution_m_per_px:g} m): nothing to plan; choose another goal")
     for key, point in (("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m)):
         if checker.is_occupied(np.array([point]))[0]:
             raise ScenarioError(
@@ -251,10 +270,10 @@ def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> tuple[
         "path_found": found,
         "path_length_m": path_length(plan.path) if found else None,
         "raw_path_length_m": path_length(raw) if found else None,
-        "optimal_length_m": optimal,
-        "length_ratio": path_length(plan.path) / optimal if found else None,
+        "optimal_length_m": optimal if math.isfinite(optimal) else None,  # None: the reference found no path
+        "length_ratio": path_length(plan.path) / optimal if found and math.isfinite(optimal) else None,
         "planning_wall_s": wall,
-        "min_clearance_m": min_clearance_m(original, plan.path, p.robot.width_m / 2) if found else None,
+        "min_clearance_m": finite_or_none(min_clearance_m(original, plan.path, p.robot.width_m / 2)) if found else None,
         "waypoints": len(plan.path),
     })
     plan.extra["raw_path"] = raw

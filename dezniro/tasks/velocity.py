@@ -66,7 +66,7 @@ class ReferenceConfig:
     grasp_s: float = field(default=1.0, metadata={"gt": 0.0, "max": 60.0, "unit": "s"})
     rise_s: float = field(default=3.0, metadata={"gt": 0.0, "max": 60.0, "unit": "s"})
     radius_m: float = field(default=0.05, metadata={"gt": 0.0, "max": 0.5, "unit": "m"})
-    turns: float = field(default=1.0, metadata={"gt": 0.0, "max": 20.0})
+    turns: float = field(default=1.0, metadata={"gt": 0.0, "max": 20.0, "unit": "turns"})
     circle_s: float = field(default=8.0, metadata={"gt": 0.0, "max": 600.0, "unit": "s"})
 
 
@@ -79,16 +79,16 @@ class VelocityControllerConfig:
     command is ``watchdog_periods`` control periods late."""
 
     kind: Literal["pinv", "mink"] = "pinv"
-    epsilon: float = field(default=1e-10, metadata={"gt": 0.0, "max": 1.0})
+    epsilon: float = field(default=1e-10, metadata={"gt": 0.0, "max": 1.0, "unit": "m²"})
     twist_dt_s: float = field(default=0.01, metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
     secondary: Literal["none", "posture", "elbow"] = "none"
     project: bool = True
-    posture_gain: float = field(default=0.01, metadata={"gt": 0.0, "max": 1.0})
+    posture_gain: float = field(default=0.01, metadata={"gt": 0.0, "max": 1.0, "unit": "1 (of the error per tick)"})
     obstacle: str = ""
-    elbow_epsilon: float = field(default=1e-6, metadata={"gt": 0.0, "max": 1.0})
+    elbow_epsilon: float = field(default=1e-6, metadata={"gt": 0.0, "max": 1.0, "unit": "m²"})
     elbow_speed_m_s: float = field(default=0.05, metadata={"gt": 0.0, "max": 1.0, "unit": "m/s"})
     elbow_influence_m: float = field(default=0.3, metadata={"gt": 0.0, "max": 2.0, "unit": "m"})
-    mink_damping: float = field(default=1e-6, metadata={"min": 0.0, "max": 1.0})
+    mink_damping: float = field(default=1e-6, metadata={"min": 0.0, "max": 1.0, "unit": "1"})
     stop_commands_s: float = field(default=0.0, metadata={"min": 0.0, "max": 3600.0, "unit": "s"})
     watchdog: bool = True
     watchdog_periods: int = field(default=2, metadata={"min": 1, "max": 1000})
