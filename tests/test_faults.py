@@ -299,7 +299,14 @@ def test_ctrl_c_while_the_trajectory_is_written_leaves_complete_results_that_say
 
     monkeypatch.setattr(runner, "write_npz_atomic", interrupted_midway)
     out = tmp_path / "o"
-    assert cli.main(["arm-pid", "--out", str(out), "--no-video"]) == runner.EXIT_INTERRUPTED
+    # As a terminal's foreground process has it (a background job of a shell without job control, as CI may
+    # start us, has SIGINT ignored, and then Ctrl-C rightly does nothing).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code = cli.main(["arm-pid", "--out", str(out), "--no-video"])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert code == runner.EXIT_INTERRUPTED
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True and metrics["success"] is False
     assert "Ctrl-C" in metrics["reason"]
@@ -312,7 +319,7 @@ def test_ctrl_c_while_the_trajectory_is_written_leaves_complete_results_that_say
 def test_sigterm_mid_run_is_handled_as_ctrl_c(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen([*EXE, "arm-pid", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not list(out.glob(".video.partial.mp4")) and time.monotonic() < deadline:
         time.sleep(0.05)
