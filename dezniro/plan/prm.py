@@ -145,20 +145,33 @@ PREFILTER_M = 1.0
 
 
 def any_point_occupied(
-    cspace: Checker, a: NDArray[np.float64], b: NDArray[np.float64], spacing_m: float
+    cspace: Checker, a: NDArray[np.float64], b: NDArray[np.float64], spacing_m: float,
+    clear_a: NDArray[np.float64] | None = None, clear_b: NDArray[np.float64] | None = None,
+    length: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
-    """Whether any of k evenly spaced interior points of each segment a[i] → b[i] is in collision, k enough for
-    the longest at ``spacing_m``: such a segment is blocked; one with none may still be (only an exact check
-    says it is free)."""
+    """Whether any of the points about ``spacing_m`` apart on each segment a[i] → b[i] is in collision: such a
+    segment is blocked; one with none may still be (only an exact check says it is free). ``clear_a`` and
+    ``clear_b``: lengths [m] at each end known free already (the ends' clearances), left unsampled; ``length``:
+    the segments' lengths, if the caller has them."""
+    out = np.zeros(len(a), dtype=bool)
     if not len(a):
-        return np.zeros(0, dtype=bool)
+        return out
     d = b - a
-    k = max(1, int(np.ceil(float(np.sqrt((d * d).sum(axis=1).max())) / spacing_m)))
-    frac = (np.arange(k) + 0.5) / k
-    pts = np.empty((len(a), k, 2))
-    np.multiply(d[:, None, :], frac[None, :, None], out=pts)
-    pts += a[:, None, :]
-    return np.asarray(cspace.is_occupied(pts.reshape(-1, 2)).reshape(len(a), k).any(axis=1))
+    if length is None:
+        length = np.hypot(d[:, 0], d[:, 1])
+    lo = np.zeros(len(a)) if clear_a is None else np.minimum(clear_a, length)
+    hi = length if clear_b is None else np.maximum(length - clear_b, lo)
+    k = np.ceil((hi - lo) / spacing_m).astype(np.intp)
+    u = np.divide(d, length[:, None], out=np.zeros_like(d), where=length[:, None] > 0)
+    for n in np.unique(k[k > 0]):  # segments with the same number of points, broadcast together
+        sel = np.flatnonzero(k == n)
+        t = lo[sel, None] + (hi[sel] - lo[sel])[:, None] * ((np.arange(n) + 0.5) / n)[None, :]
+        pts = np.empty((len(sel), n, 2))
+        np.multiply(u[sel, 0, None], t, out=pts[..., 0])
+        np.multiply(u[sel, 1, None], t, out=pts[..., 1])
+        pts += a[sel, None, :]
+        out[sel] = cspace.is_occupied(pts.reshape(-1, 2)).reshape(len(sel), n).any(axis=1)
+    return out
 
 
 @dataclass(frozen=True)
@@ -188,25 +201,32 @@ def lazy_query(
         tree = cKDTree(nodes)
         for q, idx in ((start, s), (goal, g)):
             near = np.array(tree.query_ball_point(q, max_dist_m), dtype=np.intp)
-            parts.append(np.column_stack([np.full(len(near), idx), near]).astype(np.intp))
+            parts.append(np.column_stack([near, np.full(len(near), idx)]).astype(np.intp))
     if np.linalg.norm(goal - start) <= max_dist_m:
         parts.append(np.array([[s, g]], dtype=np.intp))
-    edges = np.sort(np.vstack(parts), axis=1)  # each edge (i, j) with i < j, stored once
-    # A cheap first pass: an edge with a point the checker calls occupied is blocked.
-    edges = edges[~any_point_occupied(cspace, all_nodes[edges[:, 0]], all_nodes[edges[:, 1]], PREFILTER_M)]
+    edges = np.vstack(parts)  # each edge (i, j) with i < j, stored once (query_pairs gives i < j)
+    # A cheap first pass: an edge with a point the checker calls occupied is blocked. With the exact check,
+    # each node's clearance is known free along every edge from it, so only the rest of an edge is sampled.
+    clearance = np.maximum(cspace.clearance(all_nodes), 0.0) if hasattr(cspace, "clearance") else None
+    ca = clearance[edges[:, 0]] if clearance is not None else None
+    cb = clearance[edges[:, 1]] if clearance is not None else None
+    a, b = all_nodes[edges[:, 0]], all_nodes[edges[:, 1]]
+    lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+    keep = ~any_point_occupied(cspace, a, b, PREFILTER_M, ca, cb, lengths)
+    edges, lengths = edges[keep], lengths[keep]
     n = len(all_nodes)
     # The graph, undirected: each edge once (row < column), searched both ways; an edge is its CSR entry,
-    # laid out here directly (edges sorted by row, then column).
-    edges = edges[np.argsort(edges[:, 0] * n + edges[:, 1], kind="stable")]
+    # laid out here directly (edges grouped by row: a radix sort of the rows where they fit 16 bits).
+    order = np.argsort(edges[:, 0].astype(np.uint16) if n < 2**16 else edges[:, 0], kind="stable")
+    edges, lengths = edges[order], lengths[order]
     rows, cols = edges[:, 0], edges[:, 1]
-    lengths = np.hypot(*(all_nodes[rows] - all_nodes[cols]).T)
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
     graph = scipy.sparse.csr_matrix((lengths, cols, indptr), shape=(n, n))
     status = np.zeros(len(graph.data), dtype=np.int8)
 
     def entry(a: int, b: int) -> int:
         i, j = min(a, b), max(a, b)
-        return int(indptr[i] + np.searchsorted(cols[indptr[i] : indptr[i + 1]], j))
+        return int(indptr[i] + np.flatnonzero(cols[indptr[i] : indptr[i + 1]] == j)[0])
 
     searches = 0
     while True:
