@@ -151,17 +151,18 @@ def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear:
 
 
 def preflight(scenario: Scenario, video: bool) -> None:
-    """What can be refused before anything runs or any folder is made: for a simulating task, building its
-    run (the scene, the model, the controller) and, with a video, the camera the video looks through.
+    """What can be refused before anything runs or any folder is made, for a run with a video: the encoder,
+    and (a simulating task's run built once: the scene, the model) the camera the video looks through.
 
     Raises:
         DezniroError: one line naming the file and the key.
     """
-    if video:
-        try:
-            imageio_ffmpeg.get_ffmpeg_exe()
-        except RuntimeError as err:
-            raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
+    if not video:
+        return
+    try:
+        imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError as err:
+        raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
     task = task_of(scenario)
     setup_fn = getattr(task, "setup", None)
     if setup_fn is None:
@@ -171,7 +172,7 @@ def preflight(scenario: Scenario, video: bool) -> None:
     except (UnreachableError, UnreachablePose):
         return  # a pose the arm cannot reach is a result of the run (it reports the residuals), not bad input
     camera = getattr(getattr(scenario.params, "video", None), "camera", None)
-    if video and camera is not None:
+    if camera is not None:
         try:
             resolve(setup.episode.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         except ModelError as err:
