@@ -146,7 +146,9 @@ def loop_energy(
     lim = np.asarray(torque_limit, dtype=float)
     e = np.abs(np.asarray(q_goal, dtype=float) - np.asarray(qpos, dtype=float))
     e_sat = np.divide(lim, k, out=np.full_like(k, np.inf), where=k > 0)  # the error where the spring saturates
-    spring = np.where(e <= e_sat, 0.5 * k * e**2, lim * e - 0.5 * lim * e_sat)
+    beyond = np.maximum(e - e_sat, 0.0)  # how far past saturation (0 for an unlimited motor)
+    within = np.minimum(e, e_sat)
+    spring = 0.5 * k * within**2 + np.where(beyond > 0, lim, 0.0) * beyond
     return kinetic_and_gravity + spring.sum(axis=1)
 
 

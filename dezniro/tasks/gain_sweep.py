@@ -146,10 +146,12 @@ def _run_row(scenario: Scenario[ArmTargetsParams]) -> dict[str, NDArray[np.float
 
 
 def motor_limits(model: mujoco.MjModel) -> list[float]:
-    """Each joint's motor torque limit [N·m], in joint order (the arm has one motor a joint)."""
+    """Each joint's motor torque limit [N·m], in joint order (the arm has one motor a joint; inf unlimited)."""
     limit = [math.inf] * model.njnt
     for a in range(model.nu):
-        limit[int(model.actuator_trnid[a, 0])] = float(model.actuator_ctrlrange[a, 1]) * abs(model.actuator_gear[a, 0])
+        if model.actuator_ctrllimited[a]:
+            limit[int(model.actuator_trnid[a, 0])] = float(model.actuator_ctrlrange[a, 1]) * abs(
+                model.actuator_gear[a, 0])
     return limit
 
 
