@@ -12,7 +12,7 @@ import signal
 import sys
 import time
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -159,29 +159,29 @@ def _terminated(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``run-scenario`` console script."""
+def guarded(prog: str, entry: Callable[[], int]) -> int:
+    """Run a console script's ``entry`` with SIGTERM handled as Ctrl-C, and a Ctrl-C that escapes it (only
+    one during start-up can: the commands handle theirs once running) reported in one line, exit 130."""
     if signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
         signal.signal(signal.SIGTERM, _terminated)
     try:
-        return _main(argv)
-    except KeyboardInterrupt:  # before the run's folder exists (start-up, loading, checking)
-        print("run-scenario: interrupted before the run started; nothing was written", file=sys.stderr)
+        return entry()
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted before it started; nothing was written", file=sys.stderr)
         return 130
 
 
-def _main(argv: Sequence[str] | None) -> int:
-    args = build_parser().parse_args(argv)
-    # Ctrl-C while MuJoCo and OpenGL load would land inside ctypes calls of theirs, which turn it into other
-    # errors or swallow it: it is noted instead, and acted on once they have loaded.
+def load_simulation(prog: str) -> bool:
+    """Import MuJoCo and the runner (MuJoCo reads ``MUJOCO_GL`` as it loads). A Ctrl-C meanwhile would land
+    inside ctypes calls of MuJoCo's and OpenGL's, which turn it into other errors or swallow it: it is noted
+    instead, and raised once they have loaded. False (with one line said) if the GL backend cannot load."""
     came: list[int] = []
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     for sig, handler in previous.items():
         if handler is not signal.SIG_IGN:  # a signal the process ignores stays ignored
             signal.signal(sig, lambda signum, frame: came.append(signum))
-    try:  # after argparse, so --help stays instant; MuJoCo reads MUJOCO_GL when it is imported
-        from dezniro import runner, tasks
-        from dezniro import scenario as scenario_mod
+    try:
+        from dezniro import runner, tasks  # noqa: F401
     except Exception as err:  # a GL backend that cannot load fails in PyOpenGL or MuJoCo, in several ways
         from dezniro import gl
 
@@ -190,14 +190,28 @@ def _main(argv: Sequence[str] | None) -> int:
         if missing is None and not isinstance(err, (ImportError, RuntimeError)):
             raise  # not the GL backend: a defect of ours, shown as one
         why = missing or f"{type(err).__name__}: {err}"
-        print(f"run-scenario: error: cannot load MuJoCo with MUJOCO_GL={backend}: {why}", file=sys.stderr)
-        return 2
+        print(f"{prog}: error: cannot load MuJoCo with MUJOCO_GL={backend}: {why}", file=sys.stderr)
+        return False
     finally:
         for sig, handler in previous.items():
             if handler is not None:
                 signal.signal(sig, handler)
     if came:
         raise KeyboardInterrupt
+    return True
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``run-scenario`` console script."""
+    return guarded("run-scenario", lambda: _main(argv))
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    if not load_simulation("run-scenario"):  # after argparse, so --help stays instant
+        return 2
+    from dezniro import runner, tasks
+    from dezniro import scenario as scenario_mod
 
     if args.list:
         try:

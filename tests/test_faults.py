@@ -379,3 +379,23 @@ def test_the_video_encoder_killed_mid_run_keeps_nothing(tmp_path, monkeypatch, c
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Broken pipe" in err[0]
     assert _no_run_left(out)
+
+
+@pytest.mark.parametrize("command, args", [
+    ("run-scenario", ["arm-step"]),
+    ("run-sweep", ["arm-pid", "--seeds", "0..1"]),
+    ("run-tune", ["arm-step-itae"]),
+])
+@pytest.mark.parametrize("delay_s", [0.15, 0.4])
+def test_ctrl_c_during_start_up_is_one_line_for_every_command(tmp_path, command, args, delay_s):
+    """While Python, MuJoCo and OpenGL load (a Ctrl-C inside their ctypes calls became other errors, or a
+    traceback): exit 130, one line, no traceback."""
+    exe = os.path.join(os.path.dirname(sys.executable), command)
+    proc = subprocess.Popen([exe, *args, "--out", str(tmp_path / "o")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dezniro.cli import OneLineParser
+from dezniro.cli import OneLineParser, guarded, load_simulation
 from dezniro.errors import DezniroError
 
 
@@ -45,7 +45,13 @@ def sweep_parser() -> argparse.ArgumentParser:
 
 def sweep_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``run-sweep``."""
+    return guarded("run-sweep", lambda: _sweep_main(argv))
+
+
+def _sweep_main(argv: Sequence[str] | None) -> int:
     args = sweep_parser().parse_args(argv)
+    if not load_simulation("run-sweep"):
+        return 2
     from dezniro import runner
     from dezniro.campaign.plan import campaign_files, describe_campaign, make_plan
     from dezniro.campaign.sweep import run_sweep
@@ -102,6 +108,12 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
 
 def tune_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``run-tune`` (see dezniro.campaign.tune)."""
+    return guarded("run-tune", lambda: _tune_main(argv))
+
+
+def _tune_main(argv: Sequence[str] | None) -> int:
+    if not load_simulation("run-tune"):
+        return 2
     from dezniro import runner
     from dezniro.campaign.tune import make_objective, read_tuning, run_tuning, tuning_files
     from dezniro.workers.backends import make_backend
