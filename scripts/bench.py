@@ -426,6 +426,12 @@ def print_drives(loop_section: dict[str, float], realtime: dict[str, dict[str, f
         print(f"| {name} | {r['realtime_factor']:.0f}x ({r['sim_s']:.0f} s in {r['wall_s']:.3f} s) | ≥ 80x |")
 
 
+def update_sections(out: Path, **sections: Any) -> None:
+    """Replace these sections of the results file, keeping the others (a run of one section alone)."""
+    previous = json.loads(out.read_text()) if out.is_file() else {}
+    write_json_atomic(out, {**previous, **sections})
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
@@ -434,21 +440,19 @@ def main() -> int:
     args = parser.parse_args()
     if args.only == "sweeps":
         section = bench_sweeps()
-        previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
-        write_json_atomic(args.out, {**previous, "sweeps": section})
+        update_sections(args.out, sweeps=section)
         print_sweeps(section)
         return 0
     if args.only == "planning":
         section = bench_planning()
-        previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
-        write_json_atomic(args.out, {**previous, "planning": section})
+        update_sections(args.out, planning=section)
         print_planning(section)
         return 0
     if args.only == "drives":
         previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
         loop_section, realtime = bench_step_loop("drive-prm"), bench_realtime("drive-")
-        write_json_atomic(args.out, {**previous, "step_loop_drive_prm": loop_section,
-                                     "realtime": {**previous.get("realtime", {}), **realtime}})
+        update_sections(args.out, step_loop_drive_prm=loop_section,
+                        realtime={**previous.get("realtime", {}), **realtime})
         print_drives(loop_section, realtime)
         return 0
     results = {

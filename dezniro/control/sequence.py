@@ -37,7 +37,8 @@ class StepConfig:
 
     arm: Literal["left", "right"]
     xyz_m: Vec3 | None = field(default=None, metadata={"min": -10.0, "max": 10.0, "unit": "m"})
-    rpy: Vec3 | None = field(default=None, metadata={"min": -7.0, "max": 7.0, "unit": "rad"})  # roll, pitch, yaw (the lab's order)
+    # roll, pitch, yaw (the lab's order)
+    rpy: Vec3 | None = field(default=None, metadata={"min": -7.0, "max": 7.0, "unit": "rad"})
     gripper: Literal["open", "close"] | None = None
     move_s: float = field(default=2.0, metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
     wait_s: float = field(default=0.0, metadata={"min": 0.0, "max": 3600.0, "unit": "s"})

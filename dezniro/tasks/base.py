@@ -172,3 +172,15 @@ def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
     if recorder is not None:
         recorder.finish()
     return setup.logger.arrays()
+
+
+def table_cell(v: Any, unit: float = 1.0, digits: int = 2) -> str:
+    """A metric as a cell of a Markdown table: n/a for None, yes/no for a flag, a float times ``unit`` to
+    ``digits`` decimals, anything else as it is."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v * unit:.{digits}f}"
+    return str(v)

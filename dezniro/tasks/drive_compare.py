@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +24,7 @@ from dezniro.io import write_text_atomic
 from dezniro.scenario import Scenario, beside
 from dezniro.scenario import load as load_scenario
 from dezniro.tasks.base import HEADLESS, Metrics, RunContext, TaskResult, simulate
+from dezniro.tasks.base import table_cell as cell
 from dezniro.tasks.drive import DriveParams, DriveTask, NoPath
 from dezniro.tasks.plan import cspace_of
 from dezniro.workers.backends import LocalBackend, available_cpus
@@ -163,26 +164,16 @@ class DriveCompareTask:
                 ctx.out_dir))
         best = names[order[0]]
         summary = (f"{len(drives)} drives in physics, {metrics['drives_reached_goal']} reached the goal; fastest: "
-                   f"{best} ({_fmt(results[order[0]].metrics.get('time_to_goal_s'))} s); "
+                   f"{best} ({cell(results[order[0]].metrics.get('time_to_goal_s'))} s); "
                    f"{metrics['claims_disagreeing']} of the lab's claims contradicted: see drive_compare.md")
         failed = [f"{names[i]}: {r.reason}" for i, r in enumerate(results) if r.reason]
         return TaskResult(metrics=metrics, files=files, summary=summary, hint="; ".join(failed) or None,
                           sim_time_s=sum(sc.params.duration_s for sc in drives))
 
 
-def _fmt(v: Any, digits: int = 2) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
 def _label(name: str, d: Driven) -> str:
     t = d.metrics.get("time_to_goal_s")
-    return f"{name}: {_fmt(t, 1)} s" if d.metrics.get("reached_goal") else f"{name}: goal not reached"
+    return f"{name}: {cell(t, digits=1)} s" if d.metrics.get("reached_goal") else f"{name}: goal not reached"
 
 
 def write_tables(ctx: RunContext, names: list[str], results: list[Driven], order: list[int],
@@ -199,12 +190,12 @@ def write_tables(ctx: RunContext, names: list[str], results: list[Driven], order
     for rank, i in enumerate(order, start=1):
         m = results[i].metrics
         writer.writerow([rank, names[i], *(m.get(k) for k in DRIVE_METRICS), results[i].reason or ""])
-        md.append(f"| {rank} | `{names[i]}` | {_fmt(m.get('path_length_m'))} | {_fmt(m.get('driven_length_m'))} "
-                  f"| {_fmt(m.get('time_to_goal_s')) if m.get('reached_goal') else 'not reached'} "
-                  f"| {_fmt(m.get('time_beyond_cruise_s'))} | {_fmt(m.get('sharp_turns'))} "
-                  f"| {_fmt(m.get('peak_yaw_rate_rad_s'))} "
-                  f"| {_fmt(m.get('driven_min_clearance_m'), 3)} | {_fmt(m.get('base_obstacle_contacts'))} "
-                  f"| {_fmt(m.get('goal_error_m'), 3)} |")
+        md.append(f"| {rank} | `{names[i]}` | {cell(m.get('path_length_m'))} | {cell(m.get('driven_length_m'))} "
+                  f"| {cell(m.get('time_to_goal_s')) if m.get('reached_goal') else 'not reached'} "
+                  f"| {cell(m.get('time_beyond_cruise_s'))} | {cell(m.get('sharp_turns'))} "
+                  f"| {cell(m.get('peak_yaw_rate_rad_s'))} "
+                  f"| {cell(m.get('driven_min_clearance_m'), digits=3)} | {cell(m.get('base_obstacle_contacts'))} "
+                  f"| {cell(m.get('goal_error_m'), digits=3)} |")
     if claims:
         md += ["", "| the lab's claim | faster | slower | margin [s] | of it from turning and slowing [s] | MuJoCo |",
                "|---|---|---|---|---|---|"]
@@ -213,7 +204,7 @@ def write_tables(ctx: RunContext, names: list[str], results: list[Driven], order
             verdict = "not measured (a drive did not reach the goal)" if agrees is None else (
                 "agrees" if agrees else "**disagrees**")
             md.append(f"| {c.lab or 'not recorded'} | `{c.faster}` | `{c.slower}` "
-                      f"| {_fmt(metrics[f'claim_{k}_margin_s'])} | {_fmt(metrics[f'claim_{k}_from_turning_s'])} "
+                      f"| {cell(metrics[f'claim_{k}_margin_s'])} | {cell(metrics[f'claim_{k}_from_turning_s'])} "
                       f"| {verdict} |")
     write_text_atomic(ctx.out_dir / "drive_compare.csv", buf.getvalue())
     write_text_atomic(ctx.out_dir / "drive_compare.md", "\n".join(md) + "\n")

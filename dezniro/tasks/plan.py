@@ -127,15 +127,19 @@ def _distance_field(image: Path, mtime_ns: int, resolution_m: float, origin_m: V
     return DistanceField.of(load_map(image, resolution_m, origin_m))
 
 
-@functools.lru_cache(maxsize=32)
-def _optimal_length_m(map_: MapConfig, robot: RobotConfig, query: QueryConfig, collision: str, res: float,
-                      margin_m: float, source: Path) -> float:
-    """The reference's length on this map, robot, query and check (the same for every planner and seed)."""
-    p = PlanParams(map=map_, query=query, planner=PlannerConfig(kind="reference", edge_resolution_m=res,
-                                                                collision=collision),  # type: ignore[arg-type]
-                   robot=robot)
-    _, space = space_of(p, source, margin_m)
-    return reference_length_m(space.cspace, space.checker, np.array(query.start_m), np.array(query.goal_m), res)
+_OPTIMA: dict[tuple[Any, ...], float] = {}  # the reference's length per map file (and its time), robot, query, check
+
+
+def optimal_length_m(p: PlanParams, space: Space, margin_m: float) -> float:
+    """The reference's length on this map, robot, query and check, computed in ``space`` (the plan's own) once
+    per process: it is the same for every planner and seed."""
+    image = map_path(p.map)
+    key = (str(image), image.stat().st_mtime_ns, p.map, p.robot, p.query, p.planner.collision,
+           p.planner.edge_resolution_m, margin_m)
+    if key not in _OPTIMA:
+        _OPTIMA[key] = reference_length_m(space.cspace, space.checker, np.array(p.query.start_m),
+                                          np.array(p.query.goal_m), p.planner.edge_resolution_m)
+    return _OPTIMA[key]
 
 
 def checker_radius_m(p: PlanParams, margin_m: float) -> float:
@@ -264,7 +268,7 @@ def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> tuple[
     if len(raw) and p.planner.smooth:
         plan.path = shortcut(space.checker, raw, res)
     wall = time.perf_counter() - t0
-    optimal = _optimal_length_m(p.map, p.robot, p.query, p.planner.collision, res, margin_m, source)
+    optimal = optimal_length_m(p, space, margin_m)
     found = bool(len(plan.path))
     plan.metrics.update({
         "path_found": found,

@@ -21,6 +21,7 @@ from dezniro.io import write_text_atomic
 from dezniro.scenario import Scenario, beside
 from dezniro.scenario import load as load_scenario
 from dezniro.tasks.base import HEADLESS, Metrics, RunContext, TaskResult
+from dezniro.tasks.base import table_cell as cell
 from dezniro.tasks.torque import TorqueParams, TorqueTask
 from dezniro.workers.backends import LocalBackend, available_cpus
 
@@ -130,16 +131,6 @@ class TorqueSweepTask:
                           sim_time_s=sum(sc.params.duration_s for sc in rows))
 
 
-def _fmt(v: Any, unit: float = 1.0, digits: int = 2) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v * unit:.{digits}f}"
-    return str(v)
-
-
 def write_tables(ctx: RunContext, table: list[dict[str, Any]]) -> list[str]:
     """``force_sweep.csv`` (every metric of every row) and ``force_sweep.md`` (the lab's table, measured)."""
     assert ctx.out_dir is not None
@@ -152,9 +143,9 @@ def write_tables(ctx: RunContext, table: list[dict[str, Any]]) -> list[str]:
           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
         agrees = "not stated" if r["agrees"] is None else ("yes" if r["agrees"] else "**no: MuJoCo disagrees**")
-        md.append(f"| {r['label']} | {r['forces_N']} | {r['bricks_knocked']} ({_fmt(r['knocked_fraction'], 100, 0)} %) "
-                  f"| {_fmt(r['release_speed_m_s'])} | {_fmt(r['first_touch_along_m'], 100, 1)} / "
-                  f"{_fmt(r['first_touch_height_m'], 100, 1)} | {r['saturated_ticks']} | {r['arm_wall_contacts']} "
+        md.append(f"| {r['label']} | {r['forces_N']} | {r['bricks_knocked']} ({cell(r['knocked_fraction'], 100, 0)} %) "
+                  f"| {cell(r['release_speed_m_s'])} | {cell(r['first_touch_along_m'], 100, 1)} / "
+                  f"{cell(r['first_touch_height_m'], 100, 1)} | {r['saturated_ticks']} | {r['arm_wall_contacts']} "
                   f"| {r['verdict']} | {r['lab_verdict'] or 'not recorded'} | {agrees} |")
     write_text_atomic(ctx.out_dir / "force_sweep.csv", buf.getvalue())
     write_text_atomic(ctx.out_dir / "force_sweep.md", "\n".join(md) + "\n")
