@@ -3,6 +3,7 @@ bad input (one line, exit 2), a path the base cannot follow (exit 1, and where),
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -16,9 +17,14 @@ from dezniro.metrics import driving
 from dezniro.paths import REPO_ROOT, SCENARIOS_DIR
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.paths import clearance_along, min_clearance_m
+from dezniro.scenes import arena
+from dezniro.sim import loop
 from dezniro.tasks import load
+from dezniro.tasks.base import RunContext
+from dezniro.tasks.drive import DriveTask
 
 EXE = [sys.executable, "-m", "dezniro.cli"]
+HEADLESS_RUN = RunContext(out_dir=None, video=False, jobs=1)
 
 
 def cli(*args, cwd=REPO_ROOT):
@@ -76,6 +82,39 @@ def test_a_stall_is_where_the_base_stopped_and_never_at_the_goal():
     assert driving.first_stall(t[:200], xy[:200], np.zeros(200, dtype=bool)) is None, "never 5 s without moving"
 
 
+def test_the_stall_search_finds_what_a_scan_of_every_window_finds():
+    """``first_stall`` checks only the windows whose ends are close; the oracle scans every window in full."""
+    def scan(t, xy, at_goal, window_s, distance_m):
+        reached = np.flatnonzero(at_goal)
+        end = reached[0] if reached.size else len(t)
+        j = 0
+        for i in range(end):
+            if t[i] - t[0] < window_s:
+                continue
+            while t[i] - t[j] > window_s:
+                j += 1
+            if np.max(np.linalg.norm(xy[j : i + 1] - xy[j], axis=1)) < distance_m:
+                return (float(t[j]), float(xy[j, 0]), float(xy[j, 1]))
+        return None
+
+    rng = np.random.default_rng(7)
+    stalls = 0
+    for _ in range(300):
+        n = int(rng.integers(0, 1200))
+        t = np.arange(n) * rng.choice([0.02, 0.01, 0.033]) + rng.uniform(0, 3)
+        speed = rng.choice([0.0, 0.005, 0.3], size=n, p=[0.6, 0.2, 0.2])
+        xy = np.cumsum(rng.normal(0, 1, (n, 2)) * speed[:, None], axis=0)
+        at_goal = np.zeros(n, dtype=bool)
+        if n and rng.random() < 0.3:
+            at_goal[int(rng.integers(0, n)):] = True
+        window, distance = float(rng.choice([5.0, 1.0, 0.3])), float(rng.choice([0.05, 0.2]))
+        stall = driving.first_stall(t, xy, at_goal, window, distance)
+        expected = scan(t, xy, at_goal, window, distance)
+        assert (stall and (stall.time_s, stall.x_m, stall.y_m)) == expected
+        stalls += expected is not None
+    assert 50 < stalls < 250, "both outcomes are exercised"
+
+
 def test_clearance_along_equals_the_distance_to_one_square_or_the_maps_edge():
     occ = np.zeros((100, 100), dtype=bool)
     occ[50, 50] = True  # the square [5.0, 5.1] x [5.0, 5.1] m, at least 4.9 m from the map's edges
@@ -112,6 +151,45 @@ def test_pursuit_searches_a_window_first_and_finds_the_same_point():
 
 
 # --- the drives, end to end ----------------------------------------------------------------------------------
+
+
+def test_the_base_rolls_on_its_wheels_and_ramps_its_commands():
+    """Driven, the base moves at its wheels' rim speed (no slip, to 1 cm/s, as a 1 m/s² ramp on a μ = 1.2
+    floor should) and each wheel command changes by at most the ramp per tick. With the implicitfast
+    integrator the base outran its wheels by up to 0.19 m/s at each speed change (its implicit actuator
+    damping is applied after the contact solve); the arena's discrete integrator solves them together."""
+    sc = load("drive-prm")
+    setup = DriveTask().setup(sc)
+    loop.run(setup.episode, setup.controller, sc.seed)
+    arrays = setup.logger.arrays()
+    m = setup.episode.model
+    q, v, u = arrays["qpos"], arrays["qvel"], arrays["ctrl"]
+    wheels = [m.joint(f"base/{w}") for w in ("wheel_left", "wheel_right")]
+    radius = float(m.geom_size[m.geom("base/wheel_left").id][0])
+    yaw = 2 * np.arctan2(q[:, 6], q[:, 3])
+    forward = v[:, 0] * np.cos(yaw) + v[:, 1] * np.sin(yaw)
+    rim = radius * (v[:, wheels[0].dofadr[0]] + v[:, wheels[1].dofadr[0]]) / 2
+    assert np.abs(forward - rim).max() < 0.01
+    ramp = sc.params.drive.max_accel_m_s2 / radius * sc.params.control_dt_s
+    assert np.abs(np.diff(u, axis=0)).max() <= ramp + 1e-9
+    assert np.abs(u[0]).max() <= ramp + 1e-9, "from rest"
+    cruise = sc.params.drive.speed_m_s / radius
+    assert np.abs(u.mean(axis=1)).max() == pytest.approx(cruise, rel=1e-6), "it reaches cruise"
+
+
+def test_the_drive_is_converged_in_the_timestep(monkeypatch, tmp_path):
+    """The arena's step (assets/scenes/arena.xml) against one five times finer: the same time to goal to
+    the control tick, the same path to a centimetre."""
+    coarse = DriveTask().run(load("drive-prm"), HEADLESS_RUN).metrics
+    text = arena.ARENA_FILE.read_text()
+    step = float(re.search(r'timestep="([0-9.]+)"', text).group(1))
+    fine_file = tmp_path / "arena.xml"
+    fine_file.write_text(text.replace(f'timestep="{step:g}"', f'timestep="{step / 5:g}"'))
+    monkeypatch.setattr(arena, "ARENA_FILE", fine_file)
+    fine = DriveTask().run(load("drive-prm"), HEADLESS_RUN).metrics
+    assert fine["reached_goal"] and coarse["reached_goal"]
+    assert abs(fine["time_to_goal_s"] - coarse["time_to_goal_s"]) <= 0.02 + 1e-9
+    assert abs(fine["driven_length_m"] - coarse["driven_length_m"]) <= 0.01
 
 
 def drive_variant(tmp_path, sets=None, extra=(), name="bad.toml", base="drive-waypoints-1.toml"):

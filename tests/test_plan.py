@@ -63,10 +63,16 @@ def test_masks_are_the_labs():
     assert disc.sum() == sum(1 for x in range(-8, 9) for y in range(-8, 9) if x * x + y * y <= 64)
 
 
-def test_disc_dilation_equals_distance_transform(lab_map):
-    dilated = dilate(lab_map, "disc", 1.0).occupied
-    within = ndimage.distance_transform_edt(~lab_map.occupied) <= 8.0
-    assert np.array_equal(dilated, within)
+def test_disc_dilation_equals_scipys_dilation_with_the_mask(lab_map):
+    """``dilate`` grows a disc by the distance transform; scipy's binary dilation with the lab's mask is the
+    oracle, at every half-pixel radius from 0.5 to 20 px (where cells lie exactly on the disc's edge) and at
+    random widths."""
+    widths = [RES * k for k in range(1, 41)] + list(np.random.default_rng(3).uniform(0.01, 3.0, 10))
+    for width in widths:
+        expected = ndimage.binary_dilation(lab_map.occupied, structure=footprint_mask("disc", width, RES))
+        assert np.array_equal(dilate(lab_map, "disc", width).occupied, expected), width
+    assert np.array_equal(dilate(lab_map, "disc", 1.0).occupied,
+                          ndimage.distance_transform_edt(~lab_map.occupied) <= 8.0)
 
 
 def test_segments_free_equals_point_by_point(cspace):
@@ -234,6 +240,34 @@ def test_min_clearance_oracle():
     grid = empty_map()
     path = np.array([[3.0, 8.0], [12.0, 8.0]])  # 8 m from the south border's top edge at y = 0.1
     assert min_clearance_m(grid, path, 0.5) == pytest.approx(min(8.0 - 0.1, 3.0 - 0.1) - 0.5, abs=1e-9)
+
+
+def test_potential_field_repulsion_is_the_labs_sum_over_the_pixels_a_kd_tree_finds(cspace):
+    """The field looks up the obstacle pixels within influence_m in a window of cells; scipy's cKDTree over
+    every pixel centre is the oracle for which pixels, and the lab's formula summed over them for the force."""
+    from scipy.spatial import cKDTree
+
+    iy, ix = np.nonzero(cspace.occupied)
+    centres = cspace.cell_centres(ix, iy)
+    tree = cKDTree(centres)
+    goal = np.array([8.0, 8.0])
+    rng = np.random.default_rng(5)
+    for variant in ("linear", "quadratic"):
+        params = potential.FieldParams(1.0, 3.0, variant, 0.05, 100, 2.0, 0.2, 40, 0.1)
+        field = potential.PotentialField(cspace, goal, params)
+        for x in rng.uniform(-10.5, 10.5, (300, 2)):
+            near = np.array(tree.query_ball_point(x, 2.0), dtype=int)
+            rel = field.neighbours(x)
+            order = np.lexsort(rel.T[::-1])
+            expected = centres[near] - x
+            np.testing.assert_array_equal(rel[order], expected[np.lexsort(expected.T[::-1])])
+            to_goal = goal - x
+            force = to_goal / np.linalg.norm(to_goal)
+            if len(near):
+                d = np.linalg.norm(expected, axis=1)
+                p = 1 if variant == "linear" else 2
+                force = force - 3.0 * (expected / d[:, None] / d[:, None] ** p).sum(axis=0) / len(near)
+            np.testing.assert_allclose(field.force(x), force, rtol=1e-12, atol=1e-12)
 
 
 def test_potential_field_goes_straight_on_an_empty_map():

@@ -24,7 +24,7 @@ from dezniro.sim import loop
 from dezniro.sim.episode import Episode
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.tasks import load
-from dezniro.tasks.drive import DriveTask
+from dezniro.tasks.drive import REST_SINK_M, DriveTask
 
 
 def world_episode(objects, duration_s, observers=()):
@@ -134,6 +134,51 @@ def test_denir_is_one_robot_of_parts():
         np.testing.assert_allclose(data.xpos[model.body(f"{side}/s0").id],
                                    [0.064027, 0.259027 * (1 if side == "left" else -1), 0.93 + 0.129626], atol=1e-12)
     assert model.body_rootid[model.body("left/s0").id] == base
+
+
+def test_rigid_arms_are_the_jointed_arms_fixed_in_the_tuck():
+    """``arms = "rigid"`` removes the arms' joints: every geom and body sits where the jointed arms put them
+    at Baxter's tuck (grippers open), with the same masses (independent: MuJoCo's forward kinematics of the
+    jointed model)."""
+    def built(arms):
+        spec = mujoco.MjSpec()
+        spec.worldbody.add_frame(name="denir")
+        denir.attach(spec, "denir", denir.DenirConfig(arms=arms, base="fixed"))
+        return spec.compile()
+
+    jointed, rigid = built("position"), built("rigid")
+    assert rigid.njnt == 0 and rigid.nu == 0 and jointed.njnt == 18
+    d_jointed, d_rigid = mujoco.MjData(jointed), mujoco.MjData(rigid)
+    d_jointed.qpos[:] = denir.arm_qpos(jointed, jointed.qpos0, "tucked")
+    mujoco.mj_kinematics(jointed, d_jointed)
+    mujoco.mj_kinematics(rigid, d_rigid)
+    assert jointed.ngeom == rigid.ngeom and jointed.nbody == rigid.nbody
+    np.testing.assert_allclose(d_rigid.geom_xpos, d_jointed.geom_xpos, atol=1e-12)
+    np.testing.assert_allclose(d_rigid.geom_xmat, d_jointed.geom_xmat, atol=1e-12)
+    np.testing.assert_allclose(d_rigid.xipos, d_jointed.xipos, atol=1e-12)
+    np.testing.assert_array_equal(rigid.body_mass, jointed.body_mass)
+    assert not rigid.body_gravcomp.any(), "a rigid arm has no joint to carry a compensation through"
+
+
+def test_a_driving_robot_stands_on_the_floor_with_all_its_weight():
+    """MuJoCo's gravity compensation is a force on the body: under the base's free joint it would lift the
+    whole robot (it took the arms' 40 kg off the floor). In the arena nothing is compensated, and the floor's
+    normal forces at rest carry the robot's whole weight (independent: its mass times g)."""
+    sc = load("drive-prm")
+    setup = DriveTask().setup(sc)
+    setup.episode.reset(0)
+    m, d = setup.episode.model, setup.episode.data
+    assert not m.body_gravcomp.any()
+    mujoco.mj_step(m, d, 400)  # 2 s at rest, wheels commanded still
+    force = np.zeros(6)
+    normal = 0.0
+    for i in range(d.ncon):
+        mujoco.mj_contactForce(m, d, i, force)
+        normal += force[0]
+    weight = float(m.body_subtreemass[m.body("base/chassis").id]) * -m.opt.gravity[2]
+    assert weight == pytest.approx(104.239 * 9.81, rel=1e-3)
+    assert normal == pytest.approx(weight, rel=1e-3)
+    assert float(d.qpos[2]) == pytest.approx(-REST_SINK_M, abs=2e-6), "REST_SINK_M is the depth it settles to"
 
 
 def test_the_tucked_robot_fits_the_disc_the_planner_dilates_for():

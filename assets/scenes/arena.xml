@@ -5,8 +5,8 @@
 <mujoco model="denir_arena">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- 2 ms physics step, the base controller runs at 50 Hz (every 10 steps) -->
-  <option timestep="0.002" integrator="implicitfast"/>
+  <!-- 4 ms physics step, the base controller runs at 50 Hz (every 5 steps); against 1 and 2 ms: README.md -->
+  <option timestep="0.005" integrator="discrete" cone="elliptic"/>
 
   <statistic center="0 0 0.5" extent="11"/>
 

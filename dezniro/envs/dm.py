@@ -45,6 +45,14 @@ class EpisodePhysics(Physics):  # type: ignore[misc]
     without the per-step warning context: the episode checks the state every 50 ticks and at the end, as the
     run loop does, and raises SimulationDiverged (the check costs ~25 µs a step in Python otherwise)."""
 
+    def after_reset(self) -> None:
+        """dm_control's forward after a reset (actuation disabled), then ``mj_step1`` again: the derived
+        quantities the first ``mj_step2`` uses are then those ``Episode.reset`` leaves, as in the run loop. (The
+        discrete integrator's step uses the velocity stage's actuator damping, which that forward leaves out:
+        without this the environment's first step differed from run-scenario's by 1e-5 m/s.)"""
+        super().after_reset()
+        mujoco.mj_step1(self.model.ptr, self.data.ptr)
+
     def step(self, nstep: int = 1) -> None:
         model, data = self.model.ptr, self.data.ptr
         mujoco.mj_step2(model, data)

@@ -73,14 +73,22 @@ def first_stall(time_s: NDArray[np.float64], xy: NDArray[np.float64], at_goal: N
     if not len(time_s):
         return None
     reached = np.flatnonzero(at_goal)
-    end = reached[0] if reached.size else len(time_s)
-    j = 0
-    for i in range(end):
-        if time_s[i] - time_s[0] < window_s:
-            continue
-        while time_s[i] - time_s[j] > window_s:
-            j += 1
-        span = xy[j : i + 1]
+    end = int(reached[0]) if reached.size else len(time_s)
+    t, here = np.asarray(time_s[:end], dtype=float), np.arange(end)
+    # Each moment's window opens at the first sample at most window_s before it (searchsorted, then corrected
+    # by the very comparison a scan would make, so rounding cannot shift it).
+    j = np.minimum(np.searchsorted(t, t - window_s, side="left"), here)
+    while True:
+        late = (j > 0) & (t - t[np.maximum(j - 1, 0)] <= window_s)
+        early = t - t[j] > window_s
+        if not (late.any() or early.any()):
+            break
+        j = j - late + early
+    # Only a window whose two ends are within distance_m can be a stall: check those in order, in full.
+    ends = np.linalg.norm(xy[:end] - xy[j], axis=1) < distance_m
+    for i in np.flatnonzero((t - t[0] >= window_s) & ends) if end else ():
+        k = int(j[i])
+        span = xy[k : i + 1]
         if float(np.max(np.linalg.norm(span - span[0], axis=1))) < distance_m:
-            return Stall(float(time_s[j]), float(xy[j, 0]), float(xy[j, 1]))
+            return Stall(float(time_s[k]), float(xy[k, 0]), float(xy[k, 1]))
     return None

@@ -9,6 +9,7 @@ map s = 0.0625 m (16 px/m) and x0 = y0 = −10.1 m: 324 px span −10.1 to +10.1
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Protocol
@@ -79,6 +80,13 @@ class OccupancyMap:
         out = np.ones(ix.shape, dtype=bool)
         out[inside] = self.occupied[iy[inside], ix[inside]]
         return out
+
+    def occupied_at(self, x_m: float, y_m: float) -> bool:
+        """``is_occupied`` of one point, on floats: the same cell by the same arithmetic."""
+        ix = math.floor((x_m - self.origin_m[0]) / self.resolution_m)
+        iy = math.floor((y_m - self.origin_m[1]) / self.resolution_m)
+        ny, nx = self.occupied.shape
+        return not (0 <= ix < nx and 0 <= iy < ny) or bool(self.occupied[iy, ix])
 
     def segments_free(
         self, a: NDArray[np.float64], b: NDArray[np.float64], resolution_m: float, chunk_points: int = 250_000
@@ -165,7 +173,17 @@ def footprint_mask(kind: Footprint, width_m: float, resolution_m: float) -> NDAr
 
 
 def dilate(grid: OccupancyMap, kind: Footprint, width_m: float) -> OccupancyMap:
-    """The C-space of a robot of this footprint: obstacles grown by the mask (scipy.ndimage)."""
-    mask = footprint_mask(kind, width_m, grid.resolution_m)
-    grown = ndimage.binary_dilation(grid.occupied, structure=mask)
+    """The C-space of a robot of this footprint: obstacles grown by the mask (scipy.ndimage).
+
+    A disc grows by the Euclidean distance transform instead of a dilation with its mask: a cell is within
+    the disc of an obstacle cell exactly when its squared distance in cells to the nearest one is at most the
+    radius squared, which is the mask's own rule, so the result is the same cells (a test checks it against
+    ``binary_dilation``) in a fifth of the time on the lab's map.
+    """
+    if kind == "disc" and grid.occupied.any():
+        radius = width_m / 2 / grid.resolution_m
+        squared = np.rint(ndimage.distance_transform_edt(~grid.occupied) ** 2)  # integers: exact
+        grown = squared <= radius**2
+    else:
+        grown = ndimage.binary_dilation(grid.occupied, structure=footprint_mask(kind, width_m, grid.resolution_m))
     return OccupancyMap(occupied=np.asarray(grown), resolution_m=grid.resolution_m, origin_m=grid.origin_m)

@@ -3,7 +3,10 @@ arms, each with a parallel-jaw gripper (``assets/denir/``).
 
 ``attach`` adds the whole robot to a world spec at one of its frames. The base drives (``base = "wheeled"``,
 its free joint and wheel servos kept) or is fixed to the floor (``"fixed"``: as if on its brakes; the free
-joint, the wheel joints and their servos are removed). The arms get the scenario's actuator set.
+joint, the wheel joints and their servos are removed). The arms get the scenario's actuator set, or are
+``"rigid"``: no joints and no actuators, each body fixed where Baxter's tuck puts it (grippers open), for a
+robot that drives with its arms still (what the servos of the tucked arms do, without their 18 degrees of
+freedom: the drive's physics costs 27 µs a step instead of 45).
 
 Names: ``base/…`` (``base/chassis``, ``base/wheel_left``), ``torso/…``, ``left/…`` and ``right/…``
 (``left/s0`` … ``left/w2``, ``left/tcp``, ``left/pad_left``). Actuator groups: ``base``, ``left_arm``,
@@ -34,13 +37,14 @@ BASE_ROOT = "base/chassis"  # the base's root body; in the arena its free joint 
 # Baxter's tucked arms, from Rethink's baxter_tools tuck_arms.py (left; the right mirrors s0, e0 and w0).
 TUCKED_LEFT = (-1.0, -2.07, 3.0, 2.55, 0.0, 0.01, 0.0)
 BaseMode = Literal["fixed", "wheeled"]
+ArmMode = ArmActuation | Literal["rigid"]
 
 
 @dataclass(frozen=True)
 class DenirConfig:
-    """The robot a scenario uses: the arms' actuator set and whether the base drives."""
+    """The robot a scenario uses: the arms' actuator set (or rigid arms) and whether the base drives."""
 
-    arms: ArmActuation = "position"
+    arms: ArmMode = "position"
     base: BaseMode = "fixed"
 
 
@@ -58,7 +62,16 @@ def attach(world: mujoco.MjSpec, frame: str, config: DenirConfig) -> dict[str, t
     world.attach(mujoco.MjSpec.from_file(str(TORSO_FILE)), prefix="torso/", frame=world.frame("base/torso_mount"))
     for side in ARMS:
         arm = mujoco.MjSpec.from_file(str(ARM_FILE))
-        add_arm_actuators(arm, config.arms)
+        if config.arms == "rigid":
+            freeze(arm, {**dict(zip(ARM_JOINTS, tucked(side))), **open_fingers()})
+        else:
+            add_arm_actuators(arm, config.arms)
+        if config.base == "wheeled" or config.arms == "rigid":
+            # MuJoCo's gravity compensation is a force on each body, which under a free joint lifts the
+            # whole robot too (by the arms' 40 kg): on a driving base, the arms' weight is carried by the
+            # floor and their joint servos, as on the real robot.
+            for body in arm.bodies:
+                body.gravcomp = 0.0
         for key in list(arm.keys):  # the arm's own keyframe does not fit the whole model: see home_qpos
             arm.delete(key)
         world.attach(arm, prefix=f"{side}/", frame=world.frame(f"torso/{side}_mount"))
@@ -72,10 +85,45 @@ def groups(config: DenirConfig) -> dict[str, tuple[str, ...]]:
     out: dict[str, tuple[str, ...]] = {}
     if config.base == "wheeled":
         out["base"] = tuple(f"base/{w}" for w in WHEELS)
+    if config.arms == "rigid":
+        return out
     for side in ARMS:
         out[f"{side}_arm"] = tuple(f"{side}/{j}" for j in ARM_JOINTS)
         out[f"{side}_gripper"] = tuple(f"{side}/{f}" for f in FINGERS)
     return out
+
+
+def freeze(arm: mujoco.MjSpec, qpos: dict[str, float]) -> None:
+    """Remove every joint of an arm spec, each body fixed where the joint's value in ``qpos`` [rad or m] put it.
+
+    A hinge turns its body about the joint's axis through the body's origin, a slide moves it along its axis
+    (the arm file's joints sit at their bodies' origins: checked), so the fixed body's frame is its frame
+    composed with that motion; a test checks every geom against the jointed arm at the same values.
+    """
+    for joint in list(arm.joints):
+        body, value = joint.parent, qpos[joint.name]
+        if np.any(joint.pos):
+            raise ValueError(f"{ARM_FILE}: joint {joint.name} is not at its body's origin; freeze cannot fix it")
+        axis = np.asarray(joint.axis, dtype=float) / np.linalg.norm(joint.axis)
+        if joint.type == mujoco.mjtJoint.mjJNT_HINGE:
+            turn, quat = np.zeros(4), np.zeros(4)
+            mujoco.mju_axisAngle2Quat(turn, axis, value)
+            mujoco.mju_mulQuat(quat, np.asarray(body.quat, dtype=float), turn)
+            body.quat = quat
+        elif joint.type == mujoco.mjtJoint.mjJNT_SLIDE:
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, np.asarray(body.quat, dtype=float))
+            body.pos = np.asarray(body.pos, dtype=float) + rot.reshape(3, 3) @ axis * value
+        else:
+            raise ValueError(f"{ARM_FILE}: joint {joint.name} is neither a hinge nor a slide; freeze cannot fix it")
+        arm.delete(joint)
+
+
+def open_fingers() -> dict[str, float]:
+    """The fingers' positions in the arm file's ``home`` keyframe (the gripper open) [m]."""
+    arm = mujoco.MjModel.from_xml_path(str(ARM_FILE))
+    key = arm.key("home")
+    return {f: float(key.qpos[arm.jnt_qposadr[arm.joint(f).id]]) for f in FINGERS}
 
 
 def pad_geoms(side: str) -> tuple[str, ...]:

@@ -78,9 +78,12 @@ def add_arena(spec: mujoco.MjSpec, grid: OccupancyMap) -> list[str]:
 
 
 def build(grid: OccupancyMap) -> tuple[World, list[str]]:
-    """The arena: floor and cameras, the map's walls, and DE NIRO with its base driving; returns the world
-    and the wall geoms' names."""
+    """The arena: floor and cameras, the map's walls, and DE NIRO with its base driving and its arms rigid in
+    Baxter's tuck; returns the world and the wall geoms' names."""
     spec = mujoco.MjSpec.from_file(str(ARENA_FILE))
-    groups = denir.attach(spec, "denir", denir.DenirConfig(arms="position", base="wheeled"))
+    groups = denir.attach(spec, "denir", denir.DenirConfig(arms="rigid", base="wheeled"))
+    # Bodies without joints fused into their parents: the same rigid robot (its masses, inertias and geoms,
+    # compiled into the chassis), 18 instead of 27 µs a physics step.
+    spec.compiler.fusestatic = True
     walls = add_arena(spec, grid)
     return World(spec, groups), walls

@@ -1,6 +1,6 @@
 """The planning lab's drive (``task = "drive"``): plan (on a C-space with a safety margin), then drive the
-whole DE NIRO (wheeled base, torso, both arms tucked and held by their servos) along the path in MuJoCo with
-pure pursuit."""
+whole DE NIRO (wheeled base, torso, both arms rigid in Baxter's tuck) along the path in MuJoCo with pure
+pursuit."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from dezniro.names import resolve, subtree_geoms
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.paths import clearance_along
 from dezniro.plan.planners import Plan
-from dezniro.robots.denir import BASE_ROOT, arm_qpos
+from dezniro.robots.denir import BASE_ROOT
 from dezniro.scenario import Scenario
 from dezniro.scenes import arena
 from dezniro.sim.episode import Episode
@@ -51,10 +51,10 @@ DRIVE_METRICS = ("reached_goal", "goal_error_m", "time_to_goal_s", "base_obstacl
                  "first_contact_s", "stalled", "stall_s", "time_beyond_cruise_s")
 
 
-# The depth [m] DE NIRO's wheels and casters settle into the floor's soft contacts at rest (measured: 0.12 mm).
+# The depth [m] DE NIRO's wheels and casters settle into the floor's soft contacts at rest (measured: 0.1145 mm).
 # The base starts there: started exactly touching, whether a wheel's contact exists in the first step hangs on
 # rounding, and a difference of 1e-9 in the start pose spun the wheels up to 10 or 14 rad/s in the first tick.
-REST_SINK_M = 1.2e-4
+REST_SINK_M = 1.145e-4
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,9 @@ class DriveConfig:
     speed_m_s: float = field(default=0.6, metadata={"gt": 0.0, "max": 2.0, "unit": "m/s"})  # 2 m/s: a run
     goal_tolerance_m: float = field(default=0.15, metadata={"gt": 0.0, "max": 5.0, "unit": "m"})
     safety_margin_m: float = field(default=0.25, metadata={"min": 0.0, "max": 5.0, "unit": "m"})
+    # The wheels' commands ramp at most this fast (at the rim): 1 m/s² is what the base's motors are sized for
+    # (assets/denir/README.md); a step to cruise speed would spin them on the floor.
+    max_accel_m_s2: float = field(default=1.0, metadata={"gt": 0.0, "max": 20.0, "unit": "m/s²"})
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -112,7 +115,7 @@ class DriveTask:
         yaw = float(np.arctan2(heading[1], heading[0]))
         root = model.body(BASE_ROOT).jntadr[0]
         qadr = int(model.jnt_qposadr[root])
-        start_qpos = arm_qpos(model, model.qpos0, "tucked")
+        start_qpos = model.qpos0.copy()
         start_qpos[qadr:qadr + 3] = [float(path[0][0]), float(path[0][1]), -REST_SINK_M]
         start_qpos[qadr + 3:qadr + 7] = [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
 
@@ -124,6 +127,7 @@ class DriveTask:
         params = PursuitParams(
             lookahead_m=p.drive.lookahead_m, speed_m_s=p.drive.speed_m_s, goal_tolerance_m=p.drive.goal_tolerance_m,
             wheel_radius_m=float(model.geom_size[wheel_geom][0]), track_m=2 * abs(float(model.body_pos[wheel][1])),
+            max_wheel_accel_rad_s2=p.drive.max_accel_m_s2 / float(model.geom_size[wheel_geom][0]),
         )
         controllers = {"base": PurePursuit(path, params, joint="base/root")}  # every other group holds
         markers = path_markers(path)
