@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 
 from dezniro.plan.paths import densify
 
-
 CLOSEST_WINDOW = 200  # path points (10 m) searched for the closest one, from the last closest forwards
 
 
