@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import shutil
@@ -36,6 +37,7 @@ from dezniro import envs
 from dezniro.campaign.plan import make_plan as make_sweep_plan
 from dezniro.campaign.sweep import run_sweep
 from dezniro.io import write_json_atomic
+from dezniro.plan.grid import load_map as load_occupancy
 from dezniro.runner import execute
 from dezniro.scenario import scenario_files
 from dezniro.sim import loop
@@ -43,7 +45,7 @@ from dezniro.sim.episode import HEALTH_CHECK_TICKS, check_health
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks import load, simulated, task_of
 from dezniro.tasks.base import HEADLESS, RunContext, Setup, simulate
-from dezniro.tasks.plan import make_plan
+from dezniro.tasks.plan import make_plan, map_path
 from dezniro.workers.backends import LocalBackend, RayBackend
 
 REPEATS = 7
@@ -221,6 +223,12 @@ def bench_wall_sizes(rows: Sequence[int] = (2, 4, 8, 16)) -> dict[str, dict[str,
     return out
 
 
+def load_map_of(name: str) -> Any:
+    """The original map of a plan scenario."""
+    p = load(name).params
+    return load_occupancy(map_path(p.map), p.map.resolution_m_per_px, p.map.origin_m)
+
+
 def _plans(name: str, seeds: int, overrides: tuple[str, ...] = ()) -> tuple[list[float], list[float], float]:
     """Planning wall times and path lengths of a plan scenario over seeds 0..N-1, and the optimum (the
     reference on the same C-space and check)."""
@@ -242,11 +250,17 @@ def bench_planning() -> dict[str, dict[str, float]]:
     is within 2 %, our RRT-Connect + shortcut (restarted until one is: median time / fraction of seeds within
     2 %), and OMPL's PRM, PRM* and BIT* told to stop at 1.02 x the optimum."""
     out: dict[str, dict[str, float]] = {}
-    for name, overrides in (("plan-prm", ()), ("plan-prm-lazy", ()), ("plan-prm-lab-pixels", ()),
-                            ("plan-prm-gaussian", ()), ("plan-rrt-connect", ())):
-        times, lengths, optimum = _plans(name, 5, overrides)
-        out[name] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths),
-                     "optimal_m": optimum}
+    x0, x1, y0, y1 = load_map_of("plan-rrt-connect").extent_m
+    ompl_range = 0.2 * math.hypot(x1 - x0, y1 - y0)  # OMPL's default range: a fifth of the space's extent
+    for label, name, overrides in (
+            ("plan-prm", "plan-prm", ()), ("plan-prm-lazy", "plan-prm-lazy", ()),
+            ("plan-prm-lab-pixels", "plan-prm-lab-pixels", ()), ("plan-prm-gaussian", "plan-prm-gaussian", ()),
+            ("plan-rrt-connect", "plan-rrt-connect", ()),
+            ("plan-rrt-connect, OMPL's range", "plan-rrt-connect", (f"rrt.step_m={ompl_range:.4f}",))):
+        times, lengths, optimum = _plans(name, 20 if name == "plan-rrt-connect" else 5, overrides)
+        out[label] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths),
+                      "optimal_m": optimum}
+    out["plan-rrt-connect, OMPL's range"]["step_m"] = ompl_range
     optimum = out["plan-prm"]["optimal_m"]
     for samples in (250, 500, 1000, 2000):
         times, lengths, _ = _plans("plan-prm-lazy", 5, (f"prm.samples={samples}", "planner.smooth=true"))
@@ -281,6 +295,8 @@ def print_planning(section: dict[str, dict[str, float]]) -> None:
         if "solve_s" in r:
             extra = f" ({r['samples']:.0f} samples)" if "samples" in r else ""
             extra += f" ({100 * r['within_2pct']:.0f} % of runs within 2 %)" if "within_2pct" in r else ""
+            extra += f" (step {r['step_m']:.2f} m)" if "step_m" in r else ""
+            extra += f" (range {r['range_m']:.2f} m)" if "range_m" in r else ""
             print(f"| {name}{extra} | {r['solve_s']:.4f} | {r['length_m']:.2f} | {r['optimal_m']:.2f} |")
         else:
             print(f"| {name} | {r.get('note')} | | |")

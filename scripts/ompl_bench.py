@@ -65,8 +65,10 @@ def main() -> int:
             objective = ob.PathLengthOptimizationObjective(si)
             objective.setCostThreshold(ob.Cost(threshold))
             ss.setOptimizationObjective(objective)
-        ss.setPlanner(getattr(og, name)(si))
+        planner = getattr(og, name)(si)
+        ss.setPlanner(planner)
         ss.setup()
+        ranges[name] = planner.getRange() if hasattr(planner, "getRange") else float("nan")
         t0 = time.perf_counter()
         solved = ss.solve(BUDGET_S)
         if solved and simplify:
@@ -75,6 +77,7 @@ def main() -> int:
         return wall, (ss.getSolutionPath().length() if solved else float("nan"))
 
     out: dict[str, dict[str, float]] = {}
+    ranges: dict[str, float] = {}
     rows = [("PRM", "PRM", None, False), ("RRTConnect", "RRTConnect", None, False),
             ("RRTConnect+simplify", "RRTConnect", None, True)]
     if optimum == optimum:  # not NaN
@@ -82,6 +85,8 @@ def main() -> int:
     for label, name, threshold, simplify in rows:
         times, lengths = zip(*(run(name, threshold, simplify) for _ in range(RUNS)))
         out[label] = {"solve_s": statistics.median(times), "length_m": statistics.median(lengths)}
+        if ranges.get(name, float("nan")) == ranges.get(name, float("nan")):  # a planner with a range
+            out[label]["range_m"] = ranges[name]
         if threshold is not None:
             out[label]["within_2pct"] = sum(length <= threshold for length in lengths) / RUNS
     print(json.dumps(out))

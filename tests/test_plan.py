@@ -14,7 +14,7 @@ from dezniro.paths import ASSETS_DIR
 from dezniro.plan import potential, prm, rrt
 from dezniro.plan.graph import dijkstra
 from dezniro.plan.grid import OccupancyMap, dilate, footprint_mask, load_map
-from dezniro.plan.paths import min_clearance_m, path_length, shortcut
+from dezniro.plan.paths import densify, min_clearance_m, path_length, shortcut
 from dezniro.plan.reference import reference_length_m, reference_path
 from dezniro.scenes.arena import merge_rectangles
 
@@ -400,3 +400,71 @@ def test_disc_checker_segments_against_dense_brute_force():
     centre = grid.cell_centres(ix[:1], iy[:1])[0]
     assert not checker.segments_free(centre[None] - 0.5, centre[None] + 0.5, 0.0)[0]
     assert free.sum() > 100  # the test checks something
+
+
+def test_one_segment_and_the_farthest_free_target_answer_as_the_vectorised_check():
+    """``segment_free`` (one segment on floats, the tree searches') and ``farthest_free`` (the shortcut's
+    question, with its prefilter) agree with ``segments_free`` over every segment at once, on the exact
+    disc check and on the lab's pixel check."""
+    from dezniro.plan.clearance import DiscChecker
+
+    rng = np.random.default_rng(2)
+    grid = OccupancyMap(rng.random((60, 80)) < 0.02, 0.1, (0.0, 0.0))
+    for checker in (DiscChecker(grid, 0.15), dilate(grid, "disc", 0.3)):
+        a = np.column_stack([rng.uniform(0, 8, 400), rng.uniform(0, 6, 400)])
+        b = a + rng.normal(0, 1.5, a.shape)
+        vectorised = checker.segments_free(a, b, 0.05)
+        one = [checker.segment_free(*ai, *bi, 0.05) for ai, bi in zip(a.tolist(), b.tolist())]
+        assert one == vectorised.tolist()
+        assert 50 < vectorised.sum() < 350, "both answers are exercised"
+        found = 0
+        for origin in a[:60]:
+            targets = origin + rng.normal(0, 2.5, (int(rng.integers(0, 40)), 2))
+            visible = np.flatnonzero(checker.segments_free(np.repeat(origin[None], len(targets), axis=0),
+                                                           targets, 0.05)) if len(targets) else []
+            expected = int(visible[-1]) if len(visible) else -1
+            assert checker.farthest_free(origin, targets, 0.05) == expected
+            found += expected >= 0
+        assert 10 < found < 60
+
+
+def test_densify_keeps_the_waypoints_and_spaces_each_segment_evenly():
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        path = np.cumsum(rng.normal(0, 2, (int(rng.integers(2, 12)), 2)), axis=0)
+        step = float(rng.uniform(0.05, 1.0))
+        dense = densify(path, step)
+        gaps = np.linalg.norm(np.diff(dense, axis=0), axis=1)
+        assert gaps.max() <= step + 1e-12
+        counts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(path, axis=0), axis=1) / step)).astype(int)
+        ends = np.concatenate([[0], np.cumsum(counts)])
+        np.testing.assert_array_equal(dense[ends], path)  # every waypoint, exactly
+        for k, (i, j) in enumerate(zip(ends[:-1], ends[1:])):
+            np.testing.assert_allclose(gaps[i:j], np.linalg.norm(path[k + 1] - path[k]) / counts[k], rtol=1e-9)
+
+
+def test_a_processes_maps_are_shared_read_only_and_reread_when_the_file_changes(tmp_path):
+    """``cspace_of`` keeps each map and C-space per file, its time, scale and footprint: every planner of a
+    process gets the same read-only arrays, and a rewritten file is read again."""
+    import os
+
+    import imageio.v3 as iio
+
+    from dezniro.tasks import load as load_scenario
+    from dezniro.tasks.plan import cspace_of
+
+    image = np.full((40, 40), 255, dtype=np.uint8)
+    image[20, 10:30] = 0
+    path = tmp_path / "map.png"
+    iio.imwrite(path, image)
+    sc = load_scenario("plan-prm", (f"map.image='{path}'", "map.origin_m=[0.0, 0.0]", "map.resolution_m_per_px=0.1",
+                                    "query.start_m=[1.0, 1.0]", "query.goal_m=[3.0, 3.0]"))
+    first = cspace_of(sc.params, sc.source)
+    assert cspace_of(sc.params, sc.source)[1] is first[1]
+    with pytest.raises(ValueError):
+        first[1].occupied[0, 0] = True
+    image[5, 5] = 0
+    iio.imwrite(path, image)
+    os.utime(path, ns=(os.stat(path).st_atime_ns, os.stat(path).st_mtime_ns + 10**9))
+    again = cspace_of(sc.params, sc.source)
+    assert again[0] is not first[0] and again[0].occupied.sum() == first[0].occupied.sum() + 1

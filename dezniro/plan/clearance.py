@@ -31,6 +31,7 @@ from dezniro.plan.grid import OccupancyMap
 
 REFINE = 4  # lattice points per map cell along each axis
 SCALAR_BELOW = 4  # segments_free checks this few segments one by one on plain floats
+PREFILTER_POINTS = 24  # farthest_free's points along each segment, to rule some out before checking any
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,8 @@ class DiscChecker:
         self._free = (self.field.distance - self.field.spacing_m / math.sqrt(2)).ravel() >= self.radius_m
         self._ny, self._nx = self.field.distance.shape
         self._flat = self.field.distance.ravel()
+        self._cells = self._flat.data  # indexed one point at a time: a Python float, not a numpy scalar
+        self._along = np.linspace(0.0, 1.0, PREFILTER_POINTS)
 
     def _clearance_at(self, x: float, y: float) -> float:
         """``clearance`` of one point, on plain floats."""
@@ -101,22 +104,58 @@ class DiscChecker:
         i, j = round(fx), round(fy)
         if not (0 <= i < self._nx and 0 <= j < self._ny):
             return -self.radius_m
-        return max(self._flat[j * self._nx + i] - h * math.hypot(fx - i, fy - j), 0.0) - self.radius_m
+        return max(self._cells[j * self._nx + i] - h * math.hypot(fx - i, fy - j), 0.0) - self.radius_m
 
-    def _segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
-        """``segments_free`` of one segment, on plain floats: the same advancement from both ends."""
+    def segment_free(self, ax: float, ay: float, bx: float, by: float, resolution_m: float | None = None) -> bool:
+        """``segments_free`` of one segment, on plain floats: the same advancement from both ends, with
+        ``_clearance_at`` written out (the hot loop of every tree search)."""
         length = math.hypot(bx - ax, by - ay)
         ux, uy = ((bx - ax) / length, (by - ay) / length) if length > 0 else (0.0, 0.0)
+        h, (ox, oy) = self.field.spacing_m, self.field.origin_m
+        nx, ny, cells, radius, min_step = self._nx, self._ny, self._cells, self.radius_m, self.min_step_m
         lo, hi = 0.0, length
         while True:
-            c_lo = self._clearance_at(ax + ux * lo, ay + uy * lo)
-            c_hi = self._clearance_at(ax + ux * hi, ay + uy * hi)
-            if c_lo < self.min_step_m or c_hi < self.min_step_m:
+            fx, fy = (ax + ux * lo - ox) / h, (ay + uy * lo - oy) / h
+            i, j = round(fx), round(fy)
+            if not (0 <= i < nx and 0 <= j < ny):
+                return False
+            c_lo = max(cells[j * nx + i] - h * math.hypot(fx - i, fy - j), 0.0) - radius
+            fx, fy = (ax + ux * hi - ox) / h, (ay + uy * hi - oy) / h
+            i, j = round(fx), round(fy)
+            if not (0 <= i < nx and 0 <= j < ny):
+                return False
+            c_hi = max(cells[j * nx + i] - h * math.hypot(fx - i, fy - j), 0.0) - radius
+            if c_lo < min_step or c_hi < min_step:
                 return False
             lo += c_lo
             hi -= c_hi
             if lo >= hi:
                 return True
+
+    def farthest_free(self, a: NDArray[np.float64], targets: NDArray[np.float64], resolution_m: float) -> int:
+        """The index of the last of ``targets`` the disc can sweep to from ``a`` (-1 if none): a shortcut's
+        question. The targets are tried from the last, each with ``segment_free``; first, one numpy pass marks
+        the segments that surely overlap an obstacle (one of ``PREFILTER_POINTS`` points along them whose
+        distance's upper bound field(g) + |p − g| is below the radius: truly inside, so ``segment_free`` would
+        say blocked too) and those are skipped: the same answer, with one or two checks instead of dozens."""
+        targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+        ax, ay = float(a[0]), float(a[1])
+        if len(targets) > SCALAR_BELOW:
+            f = self.field
+            h = f.spacing_m
+            fx = (ax - f.origin_m[0] + np.outer(targets[:, 0] - ax, self._along)) / h
+            fy = (ay - f.origin_m[1] + np.outer(targets[:, 1] - ay, self._along)) / h
+            i = np.clip(np.rint(fx), 0, self._nx - 1)
+            j = np.clip(np.rint(fy), 0, self._ny - 1)
+            # Any lattice point g bounds the distance from above (1-Lipschitz), the clipped one included.
+            upper = self._flat[(j * self._nx + i).astype(np.intp)] + h * np.hypot(fx - i, fy - j)
+            candidates = np.flatnonzero(~(upper < self.radius_m).any(axis=1))[::-1].tolist()
+        else:
+            candidates = list(range(len(targets)))[::-1]
+        for k in candidates:
+            if self.segment_free(ax, ay, float(targets[k, 0]), float(targets[k, 1])):
+                return k
+        return -1
 
     def clearance(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """A lower bound of each point's clearance [m]: its distance to the nearest obstacle minus the radius."""
@@ -142,7 +181,7 @@ class DiscChecker:
         a = np.atleast_2d(np.asarray(a, dtype=float))
         b = np.atleast_2d(np.asarray(b, dtype=float))
         if len(a) <= SCALAR_BELOW:  # a planner's one segment at a time: plain floats beat numpy's call overhead
-            return np.array([self._segment_free(*ai, *bi) for ai, bi in zip(a.tolist(), b.tolist())], dtype=bool)
+            return np.array([self.segment_free(*ai, *bi) for ai, bi in zip(a.tolist(), b.tolist())], dtype=bool)
         length = np.linalg.norm(b - a, axis=1)
         u = np.divide(b - a, length[:, None], out=np.zeros_like(a), where=length[:, None] > 0)
         free = np.zeros(len(a), dtype=bool)

@@ -39,6 +39,15 @@ class Checker(Protocol):
         self, a: NDArray[np.float64], b: NDArray[np.float64], resolution_m: float
     ) -> NDArray[np.bool_]: ...
 
+    def segment_free(self, ax: float, ay: float, bx: float, by: float, resolution_m: float) -> bool:
+        """``segments_free`` of one segment, on plain floats (a tree search checks one at a time)."""
+        ...
+
+    def farthest_free(self, a: NDArray[np.float64], targets: NDArray[np.float64], resolution_m: float) -> int:
+        """The index of the last of ``targets`` whose segment from ``a`` is free, -1 if none (a shortcut's
+        question)."""
+        ...
+
 
 @dataclass(frozen=True)
 class OccupancyMap:
@@ -87,6 +96,17 @@ class OccupancyMap:
         iy = math.floor((y_m - self.origin_m[1]) / self.resolution_m)
         ny, nx = self.occupied.shape
         return not (0 <= ix < nx and 0 <= iy < ny) or bool(self.occupied[iy, ix])
+
+    def segment_free(self, ax: float, ay: float, bx: float, by: float, resolution_m: float) -> bool:
+        """``segments_free`` of one segment."""
+        return bool(self.segments_free(np.array([[ax, ay]]), np.array([[bx, by]]), resolution_m)[0])
+
+    def farthest_free(self, a: NDArray[np.float64], targets: NDArray[np.float64], resolution_m: float) -> int:
+        """The last of ``targets`` visible from ``a`` (-1 if none): every segment checked at once."""
+        targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+        visible = np.flatnonzero(self.segments_free(np.repeat(np.asarray(a, dtype=float)[None], len(targets), axis=0),
+                                                    targets, resolution_m))
+        return int(visible[-1]) if visible.size else -1
 
     def segments_free(
         self, a: NDArray[np.float64], b: NDArray[np.float64], resolution_m: float, chunk_points: int = 250_000

@@ -17,11 +17,14 @@ def path_length(path: NDArray[np.float64]) -> float:
 
 def densify(path: NDArray[np.float64], step_m: float) -> NDArray[np.float64]:
     """Points along the path at most ``step_m`` apart (the waypoints included)."""
-    out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:]):
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step_m)))
-        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    return np.concatenate(out)
+    path = np.asarray(path, dtype=float)
+    if len(path) < 2:
+        return path.copy()
+    d = np.diff(path, axis=0)
+    n = np.maximum(1, np.ceil(np.linalg.norm(d, axis=1) / step_m).astype(np.intp))
+    seg = np.repeat(np.arange(len(d)), n)
+    k = np.arange(1, int(n.sum()) + 1) - np.repeat(np.cumsum(n) - n, n)  # 1 … n within each segment
+    return np.concatenate([path[:1], path[:-1][seg] + d[seg] * (k / n[seg])[:, None]])
 
 
 def clearance_along(original: OccupancyMap, points: NDArray[np.float64], robot_radius_m: float) -> NDArray[np.float64]:
@@ -69,10 +72,8 @@ def shortcut(
     keep = [0]
     i = 0
     while i < len(path) - 1:
-        # Test every later waypoint from i at once and take the farthest visible one.
-        later = np.arange(i + 1, len(path))
-        visible = cspace.segments_free(np.repeat(path[i : i + 1], len(later), axis=0), path[later], resolution_m)
-        j = int(later[np.flatnonzero(visible)[-1]]) if visible.any() else i + 1
+        k = cspace.farthest_free(path[i], path[i + 1 :], resolution_m)  # the farthest later waypoint in sight
+        j = i + 1 + k if k >= 0 else i + 1
         keep.append(j)
         i = j
     return path[keep]

@@ -114,17 +114,41 @@ def planner_config(p: PlanParams) -> Any:
 
 
 def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, OccupancyMap]:
-    """The map and its C-space (dilated by the robot's footprint plus twice the margin)."""
+    """The map and its C-space (dilated by the robot's footprint plus twice the margin), read-only and kept
+    per map file (and its time), scale and footprint: every planner and seed of a process shares them."""
+    image = map_path(p.map)
     try:
-        original = load_map(map_path(p.map), p.map.resolution_m_per_px, p.map.origin_m)
+        mtime_ns = image.stat().st_mtime_ns
+    except OSError:
+        mtime_ns = -1  # load_map says what is wrong with the file
+    try:
+        return _maps(image, mtime_ns, p.map.resolution_m_per_px, p.map.origin_m, p.robot.footprint,
+                     p.robot.width_m + 2 * margin_m)
     except ScenarioError as err:
         raise ScenarioError(f"{source}: key 'map.image': {err}") from err
-    return original, dilate(original, p.robot.footprint, p.robot.width_m + 2 * margin_m)
+
+
+@functools.lru_cache(maxsize=16)
+def _maps(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2, footprint: Footprint,
+          width_m: float) -> tuple[OccupancyMap, OccupancyMap]:
+    original = load_map(image, resolution_m, origin_m)
+    cspace = dilate(original, footprint, width_m)
+    for grid in (original, cspace):
+        grid.occupied.setflags(write=False)  # shared: nobody may change a map in place
+    return original, cspace
 
 
 @functools.lru_cache(maxsize=8)
 def _distance_field(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2) -> DistanceField:
     return DistanceField.of(load_map(image, resolution_m, origin_m))
+
+
+@functools.lru_cache(maxsize=16)
+def _disc_checker(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2, radius_m: float) -> DiscChecker:
+    """The exact check of one disc on one map, kept like its distance field: building one (its boolean
+    lattice) takes 10 ms and leaves the caches cold for the planner that follows."""
+    field = _distance_field(image, mtime_ns, resolution_m, origin_m)
+    return DiscChecker(load_map(image, resolution_m, origin_m), radius_m, field)
 
 
 _OPTIMA: dict[tuple[Any, ...], float] = {}  # the reference's length per map file (and its time), robot, query, check
@@ -155,8 +179,9 @@ def space_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[Occupa
     if p.planner.collision == "lab-pixels":
         return original, Space(cspace, cspace)
     image = map_path(p.map)
-    field = _distance_field(image, image.stat().st_mtime_ns, p.map.resolution_m_per_px, p.map.origin_m)
-    return original, Space(cspace, DiscChecker(original, checker_radius_m(p, margin_m), field))
+    checker = _disc_checker(image, image.stat().st_mtime_ns, p.map.resolution_m_per_px, p.map.origin_m,
+                            checker_radius_m(p, margin_m))
+    return original, Space(cspace, checker)
 
 
 def finite_or_none(value: float) -> float | None:
