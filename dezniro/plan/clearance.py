@@ -95,20 +95,9 @@ class DiscChecker:
         self._cells = self._flat.data  # indexed one point at a time: a Python float, not a numpy scalar
         self._along = np.linspace(0.0, 1.0, PREFILTER_POINTS)
 
-    def _clearance_at(self, x: float, y: float) -> float:
-        """``clearance`` of one point, on plain floats."""
-        f = self.field
-        h = f.spacing_m
-        fx = (x - f.origin_m[0]) / h
-        fy = (y - f.origin_m[1]) / h
-        i, j = round(fx), round(fy)
-        if not (0 <= i < self._nx and 0 <= j < self._ny):
-            return -self.radius_m
-        return max(self._cells[j * self._nx + i] - h * math.hypot(fx - i, fy - j), 0.0) - self.radius_m
-
     def segment_free(self, ax: float, ay: float, bx: float, by: float, resolution_m: float | None = None) -> bool:
-        """``segments_free`` of one segment, on plain floats: the same advancement from both ends, with
-        ``_clearance_at`` written out (the hot loop of every tree search)."""
+        """``segments_free`` of one segment, on plain floats: the same advancement from both ends, each
+        point's ``clearance`` written out (the hot loop of every tree search)."""
         length = math.hypot(bx - ax, by - ay)
         ux, uy = ((bx - ax) / length, (by - ay) / length) if length > 0 else (0.0, 0.0)
         h, (ox, oy) = self.field.spacing_m, self.field.origin_m

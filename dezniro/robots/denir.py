@@ -6,7 +6,7 @@ its free joint and wheel servos kept) or is fixed to the floor (``"fixed"``: as 
 joint, the wheel joints and their servos are removed). The arms get the scenario's actuator set, or are
 ``"rigid"``: no joints and no actuators, each body fixed where Baxter's tuck puts it (grippers open), for a
 robot that drives with its arms still (what the servos of the tucked arms do, without their 18 degrees of
-freedom: the drive's physics costs 27 µs a step instead of 45).
+freedom; with MuJoCo's ``fusestatic`` the drive's physics costs 17 µs a step instead of 45).
 
 Names: ``base/…`` (``base/chassis``, ``base/wheel_left``), ``torso/…``, ``left/…`` and ``right/…``
 (``left/s0`` … ``left/w2``, ``left/tcp``, ``left/pad_left``). Actuator groups: ``base``, ``left_arm``,
