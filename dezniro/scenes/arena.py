@@ -83,7 +83,7 @@ def build(grid: OccupancyMap) -> tuple[World, list[str]]:
     spec = mujoco.MjSpec.from_file(str(ARENA_FILE))
     groups = denir.attach(spec, "denir", denir.DenirConfig(arms="rigid", base="wheeled"))
     # Bodies without joints fused into their parents: the same rigid robot (its masses, inertias and geoms,
-    # compiled into the chassis), 18 instead of 27 µs a physics step.
+    # compiled into the chassis): with the rigid arms, 17 instead of 45 µs a physics step.
     spec.compiler.fusestatic = True
     walls = add_arena(spec, grid)
     return World(spec, groups), walls

@@ -113,42 +113,54 @@ def planner_config(p: PlanParams) -> Any:
     return getattr(p, kind.section) or kind.default
 
 
-def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, OccupancyMap]:
-    """The map and its C-space (dilated by the robot's footprint plus twice the margin), read-only and kept
-    per map file (and its time), scale and footprint: every planner and seed of a process shares them."""
+MapKey = tuple[Path, int, float, Vec2]  # the map file, its modification time [ns], scale [m/px], origin [m]
+
+
+def map_key(p: PlanParams) -> MapKey:
+    """What a map read from its file depends on: what the caches below are kept by."""
     image = map_path(p.map)
     try:
         mtime_ns = image.stat().st_mtime_ns
     except OSError:
         mtime_ns = -1  # load_map says what is wrong with the file
+    return image, mtime_ns, p.map.resolution_m_per_px, p.map.origin_m
+
+
+def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, OccupancyMap]:
+    """The map and its C-space (dilated by the robot's footprint plus twice the margin), read-only and kept
+    per map file (and its time), scale and footprint: every planner and seed of a process shares them."""
+    key = map_key(p)
     try:
-        return _maps(image, mtime_ns, p.map.resolution_m_per_px, p.map.origin_m, p.robot.footprint,
-                     p.robot.width_m + 2 * margin_m)
+        return _original(key), _cspace(key, p.robot.footprint, p.robot.width_m + 2 * margin_m)
     except ScenarioError as err:
         raise ScenarioError(f"{source}: key 'map.image': {err}") from err
 
 
+@functools.lru_cache(maxsize=8)
+def _original(key: MapKey) -> OccupancyMap:
+    image, _, resolution_m, origin_m = key
+    grid = load_map(image, resolution_m, origin_m)
+    grid.occupied.setflags(write=False)  # shared: nobody may change a map in place
+    return grid
+
+
 @functools.lru_cache(maxsize=16)
-def _maps(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2, footprint: Footprint,
-          width_m: float) -> tuple[OccupancyMap, OccupancyMap]:
-    original = load_map(image, resolution_m, origin_m)
-    cspace = dilate(original, footprint, width_m)
-    for grid in (original, cspace):
-        grid.occupied.setflags(write=False)  # shared: nobody may change a map in place
-    return original, cspace
+def _cspace(key: MapKey, footprint: Footprint, width_m: float) -> OccupancyMap:
+    cspace = dilate(_original(key), footprint, width_m)
+    cspace.occupied.setflags(write=False)
+    return cspace
 
 
 @functools.lru_cache(maxsize=8)
-def _distance_field(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2) -> DistanceField:
-    return DistanceField.of(load_map(image, resolution_m, origin_m))
+def _distance_field(key: MapKey) -> DistanceField:
+    return DistanceField.of(_original(key))
 
 
 @functools.lru_cache(maxsize=16)
-def _disc_checker(image: Path, mtime_ns: int, resolution_m: float, origin_m: Vec2, radius_m: float) -> DiscChecker:
+def _disc_checker(key: MapKey, radius_m: float) -> DiscChecker:
     """The exact check of one disc on one map, kept like its distance field: building one (its boolean
     lattice) takes 10 ms and leaves the caches cold for the planner that follows."""
-    field = _distance_field(image, mtime_ns, resolution_m, origin_m)
-    return DiscChecker(load_map(image, resolution_m, origin_m), radius_m, field)
+    return DiscChecker(_original(key), radius_m, _distance_field(key))
 
 
 _OPTIMA: dict[tuple[Any, ...], float] = {}  # the reference's length per map file (and its time), robot, query, check
@@ -157,9 +169,7 @@ _OPTIMA: dict[tuple[Any, ...], float] = {}  # the reference's length per map fil
 def optimal_length_m(p: PlanParams, space: Space, margin_m: float) -> float:
     """The reference's length on this map, robot, query and check, computed in ``space`` (the plan's own) once
     per process: it is the same for every planner and seed."""
-    image = map_path(p.map)
-    key = (str(image), image.stat().st_mtime_ns, p.map, p.robot, p.query, p.planner.collision,
-           p.planner.edge_resolution_m, margin_m)
+    key = (map_key(p), p.map, p.robot, p.query, p.planner.collision, p.planner.edge_resolution_m, margin_m)
     if key not in _OPTIMA:
         _OPTIMA[key] = reference_length_m(space.cspace, space.checker, np.array(p.query.start_m),
                                           np.array(p.query.goal_m), p.planner.edge_resolution_m)
@@ -174,14 +184,11 @@ def checker_radius_m(p: PlanParams, margin_m: float) -> float:
 
 def space_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, Space]:
     """The map, and the space its planners plan in: the lab's C-space and the checker ``planner.collision``
-    names (the map's distance field is computed once per map file and kept)."""
+    names (the map's checkers, like its C-space, are built once per map file and kept)."""
     original, cspace = cspace_of(p, source, margin_m)
     if p.planner.collision == "lab-pixels":
         return original, Space(cspace, cspace)
-    image = map_path(p.map)
-    checker = _disc_checker(image, image.stat().st_mtime_ns, p.map.resolution_m_per_px, p.map.origin_m,
-                            checker_radius_m(p, margin_m))
-    return original, Space(cspace, checker)
+    return original, Space(cspace, _disc_checker(map_key(p), checker_radius_m(p, margin_m)))
 
 
 def finite_or_none(value: float) -> float | None:
