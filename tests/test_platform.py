@@ -269,3 +269,55 @@ def test_contact_forces_reach_the_log():
     loop.run(ep, GroupedController(world.groups, {}))
     force = logger.arrays()["contact_force/brick_table"]
     assert force[-100:] == pytest.approx(0.5 * 9.81, rel=1e-3)
+
+
+@pytest.mark.parametrize("cone", ["pyramidal", "elliptic"])
+def test_contacts_recorded_after_the_solve_equal_a_replay_of_each_state(cone):
+    """The logger reads contacts, their positions and normal forces right after each tick's constraint solve;
+    an independent replay (each logged state set on a fresh MjData, mj_forward, mj_contactForce per contact)
+    gives the same numbers at every tick, with either friction cone. A brick dropped 3 cm onto the table: it
+    bounces and settles, so the contacts come and go; the final state (no solve follows it) included."""
+    from dezniro.control.groups import GroupedController
+    from dezniro.robots import denir
+    from dezniro.scenes import table
+    from dezniro.scenes.objects import BrickConfig, ObjectsConfig
+    from dezniro.sim import loop
+    from dezniro.sim.episode import Episode
+    from dezniro.sim.observers import STATE_SPEC, TrajectoryLogger
+
+    world = table.build(denir.DenirConfig(), ObjectsConfig(bricks=(BrickConfig("brick", (0.75, 0.0)),)))
+    world.spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{cone.upper()}")
+    model = world.spec.compile()
+    brick, top = model.geom("brick").id, model.geom("table_top").id
+    pair = {"brick_table": ([brick], [top])}
+    logger = TrajectoryLogger(watch_contacts=pair, contact_forces=True, contact_positions=["brick_table"])
+    q_home = denir.arm_qpos(model, model.qpos0)
+    adr = int(model.jnt_qposadr[model.joint("brick").id])
+
+    def start(m, d, seed):
+        d.qpos[:] = q_home
+        d.qpos[adr + 2] += 0.03
+
+    ep = Episode(model, mujoco.MjData(model), 0.4, 0.004, start, [logger], groups=world.groups)
+    loop.run(ep, GroupedController(world.groups, {}))
+    arrays = logger.arrays()
+    scratch, f6 = mujoco.MjData(model), np.zeros(6)
+    counts, forces, ticks, points = [], [], [], []
+    for i, state in enumerate(logger.states):
+        mujoco.mj_setState(model, scratch, state, STATE_SPEC)
+        mujoco.mj_forward(model, scratch)
+        mine = [c for c in range(scratch.ncon) if {scratch.contact.geom1[c], scratch.contact.geom2[c]} == {brick, top}]
+        total = 0.0
+        for c in mine:
+            mujoco.mj_contactForce(model, scratch, c, f6)
+            total += f6[0]
+            ticks.append(i)
+            points.append(scratch.contact.pos[c].copy())
+        counts.append(len(mine))
+        forces.append(total)
+    assert 0 in counts[:5] and max(counts) >= 4  # it falls, then lands on a face
+    assert arrays["contacts/brick_table"].tolist() == counts
+    np.testing.assert_allclose(arrays["contact_force/brick_table"], forces, rtol=1e-12, atol=1e-12)
+    assert arrays["contact_tick/brick_table"].tolist() == ticks
+    np.testing.assert_array_equal(arrays["contact_pos/brick_table"], np.array(points))
+    assert arrays["contact_force/brick_table"][-1] == pytest.approx(0.5 * 9.81, rel=1e-2)

@@ -5,8 +5,8 @@
 
 - ``initialize_episode``: the episode's ``reset(seed)`` on the Physics' data (the scenario's initial state);
 - ``before_step``: the episode's ``apply(action)``: due world changes, ``ctrl = action``, the observers;
-- the Physics steps with ``legacy_step``: ``mj_step2``, ``mj_step`` for the remaining substeps, ``mj_step1``,
-  the very sequence of ``Episode.step``, so a scripted controller driven through the environment gives the
+- the Physics steps as the episode integrates (``Episode.integrate``: ``mj_step2``, the observers' ``solved``,
+  ``mj_step`` for the remaining substeps, ``mj_step1``), the very sequence of ``Episode.step``, so a scripted controller driven through the environment gives the
   trajectory of ``run-scenario`` to the bit (a test checks it);
 - action spec: every actuator, in id order, within its control range, named ``<group>/<actuator>``;
 - observations: each actuator group's joint positions and velocities, and the position of every site the
@@ -34,15 +34,15 @@ from dm_env import specs
 
 from dezniro.errors import ScenarioError
 from dezniro.scenario import Scenario
-from dezniro.sim.episode import check_health
+from dezniro.sim.episode import Episode, check_health
 from dezniro.tasks import load as load_scenario
 from dezniro.tasks import simulated
 from dezniro.tasks.base import Metrics, Setup, SimulatedTask
 
 
 class EpisodePhysics(Physics):  # type: ignore[misc]
-    """dm_control's Physics with its legacy step (``mj_step2``, ``mj_step`` for the rest, ``mj_step1``) written
-    without the per-step warning context: the episode checks the state every 50 ticks and at the end, as the
+    """dm_control's Physics stepped as its episode integrates (``mj_step2``, the observers' ``solved``,
+    ``mj_step`` for the rest, ``mj_step1``), without the per-step warning context: the episode checks the state every 50 ticks and at the end, as the
     run loop does, and raises SimulationDiverged (the check costs ~25 µs a step in Python otherwise)."""
 
     def after_reset(self) -> None:
@@ -53,12 +53,11 @@ class EpisodePhysics(Physics):  # type: ignore[misc]
         super().after_reset()
         mujoco.mj_step1(self.model.ptr, self.data.ptr)
 
+    episode: Episode | None = None  # set by EpisodeTask: the episode whose data this Physics holds
+
     def step(self, nstep: int = 1) -> None:
-        model, data = self.model.ptr, self.data.ptr
-        mujoco.mj_step2(model, data)
-        if nstep > 1:
-            mujoco.mj_step(model, data, nstep - 1)
-        mujoco.mj_step1(model, data)
+        assert self.episode is not None, "an EpisodePhysics steps the episode of its EpisodeTask"
+        self.episode.integrate(nstep)
 
 
 class EpisodeTask(control.Task):  # type: ignore[misc]
@@ -92,6 +91,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         episode = self.setup.episode
         episode.data = physics.data.ptr
         episode.reset(self.seed)
+        physics.episode = episode
         self._steps, self._n = 0, episode.n_ticks
         data = episode.data
         qpos, qvel, xpos = data.qpos, data.qvel, data.site_xpos

@@ -6,7 +6,9 @@ The episode owns time. Per control tick, in this order::
                         are consistent with the current state: whoever decides the command may read any of it
     step(command)       scheduled world changes that are due apply (an obstacle appears), ctrl = command,
                         observers see the state at t and the command applied from t,
-                        mj_step2, mj_step for the remaining substeps, mj_step1 for the next tick
+                        mj_step2 (the tick's first physics step: actuation, the constraint solve, integration),
+                        the observers' ``solved`` (the contacts and constraint forces of the state at t),
+                        mj_step for the remaining substeps, mj_step1 for the next tick
 
 ``run_ticks(controller, k)`` runs k such ticks, each commanded by the controller; ``step(command)`` is one of
 them. ``apply`` and ``advance`` are a tick's two halves, for dm_control's Physics, which integrates itself.
@@ -50,6 +52,20 @@ class Observer(Protocol):
 
     def __call__(self, data: mujoco.MjData) -> None:
         """Called after every control tick's command is applied, before physics integrates it."""
+
+
+class SolveObserver(Observer, Protocol):
+    """An observer that also reads what the tick's constraint solve found: called right after the tick's first
+    ``mj_step2``, when ``data.contact``, ``efc_force`` and ``qfrc_actuator`` are those of the state its
+    ``__call__`` saw (the integration has moved only positions and velocities on)."""
+
+    def solved(self, data: mujoco.MjData) -> None:
+        """The contacts and forces of the tick just observed."""
+
+
+def solve_observers(observers: Sequence[Observer]) -> tuple[Callable[[mujoco.MjData], None], ...]:
+    """The ``solved`` methods of those observers that have one."""
+    return tuple(obs.solved for obs in observers if callable(getattr(obs, "solved", None)))
 
 
 InitialState = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
@@ -148,14 +164,21 @@ class Episode:
 
     def advance(self) -> None:
         """The second half of a tick: integrate one control period, then bring derived quantities up to date."""
-        model, data = self.model, self.data
-        mujoco.mj_step2(model, data)
-        if self.substeps > 1:
-            mujoco.mj_step(model, data, self.substeps - 1)
-        mujoco.mj_step1(model, data)
+        self.integrate(self.substeps)
         self.tick += 1
         if not self.tick % HEALTH_CHECK_TICKS:
-            check_health(data)
+            check_health(self.data)
+
+    def integrate(self, nstep: int) -> None:
+        """``nstep`` physics steps from an applied command: ``mj_step2``, the observers' ``solved``, ``mj_step``
+        for the rest, ``mj_step1`` (a dm_control Physics' step is this)."""
+        model, data = self.model, self.data
+        mujoco.mj_step2(model, data)
+        for solved in self._solved:
+            solved(data)
+        if nstep > 1:
+            mujoco.mj_step(model, data, nstep - 1)
+        mujoco.mj_step1(model, data)
 
     def step(self, command: Sequence[float] | np.ndarray) -> None:
         """One control tick with ``command`` (for whoever steps the episode from outside: a policy, a viewer)."""
@@ -169,7 +192,8 @@ class Episode:
     def _bind(self) -> None:
         model, data, ctrl = self.model, self.data, self.data.ctrl
         observers = tuple(self.observers)
-        self._ctrl, self._observers = ctrl, observers
+        solved_all = solve_observers(observers)
+        self._ctrl, self._observers, self._solved = ctrl, observers, solved_all
         step1, step2, mj_step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
         rest = self.substeps - 1
         episode = self
@@ -185,6 +209,8 @@ class Episode:
                 for obs in observers:
                     obs(data)
                 step2(model, data)
+                for solved in solved_all:
+                    solved(data)
                 if rest:
                     mj_step(model, data, rest)
                 step1(model, data)

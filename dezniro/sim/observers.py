@@ -2,14 +2,15 @@
 
 Per tick it copies MuJoCo's state vector (time, qpos, qvel, act, the solver's warm start, ctrl, mocap
 poses) with one ``mj_getState`` call, the cheapest complete record there is, and the contact count MuJoCo had.
-World poses of sites and bodies and the watched contacts are position-dependent, so ``arrays()`` recomputes
-them after the run, once, by setting each logged state on a scratch ``MjData`` and calling ``mj_kinematics``
-and ``mj_collision``: the same computation the loop's ``mj_step1`` made at that tick, bit for bit, without its
-cost inside the loop. (With MuJoCo's sleeping on, the replay, which does not know what slept, also finds the
-contacts among sleeping bodies; a watched pair with an awake member is the same either way.) Asked for actuator
-forces it also runs ``mj_fwdVelocity`` and ``mj_fwdActuation``; asked for contact forces, the whole
-``mj_forward`` (the logged warm start makes the solver give the step's own forces) and ``mj_contactForce``.
-Asked for the contact positions of a watched pair, it keeps each of its contacts' tick and world position.
+Right after the tick's constraint solve (``solved``) it keeps what the solve found for that state, when asked:
+every contact's geoms (classified into the watched pairs after the run, all at once), their world positions,
+their normal forces (read from ``efc_force`` as ``mj_contactForce`` decodes them), and the actuator forces.
+These are the simulation's own, so with MuJoCo's sleeping on, contacts between two sleeping bodies (which
+the simulation skips) are not there. World poses of sites and bodies depend on positions only, so
+``arrays()`` recomputes them after the run, once, by setting each logged state on a scratch ``MjData`` and
+calling ``mj_kinematics``: the same computation the loop's ``mj_step1`` made at that tick, bit for bit,
+without its cost inside the loop. The final state, which no solve follows, is solved by ``mj_forward`` there
+(the logged warm start makes the solver give the step's own forces).
 """
 
 from __future__ import annotations
@@ -70,12 +71,61 @@ class TrajectoryLogger:
         self._rows = list(self.states)  # row views made once, not per tick
         self._ncon = np.zeros(n_ticks, dtype=np.int32)  # the simulation's own contact count, read live
         self.n = 0
+        self.n_solved = 0  # rows whose solve has been recorded
         self._derived: dict[str, NDArray[Any]] | None = None
+        # what the solves found: ticks with contacts, and their contacts' geoms, positions and normal forces
+        self._touching: list[int] = []
+        self._geoms: list[NDArray[np.int32]] = []  # (contacts, 2) a tick
+        self._points: list[NDArray[np.float64]] = []
+        self._efc_address: list[NDArray[np.int32]] = []
+        self._efc_force: list[NDArray[np.float64]] = []
+        self._dims: list[NDArray[np.int32]] = []
+        self._qfrc_actuator = np.zeros((n_ticks, model.nv)) if self.actuator_forces else None
+        self._qfrc_rows = list(self._qfrc_actuator) if self._qfrc_actuator is not None else []
+        self._elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self._watch = bool(self.watch_contacts)
 
     def __call__(self, data: mujoco.MjData) -> None:
         mujoco.mj_getState(self._model, data, self._rows[self.n], STATE_SPEC)
         self._ncon[self.n] = data.ncon
         self.n += 1
+
+    def solved(self, data: mujoco.MjData) -> None:
+        """Keep what the solve of the last observed state found (see the module docstring)."""
+        self._record(data, self.n - 1)
+
+    def _record(self, data: mujoco.MjData, i: int) -> None:
+        self.n_solved = i + 1
+        if self._qfrc_actuator is not None:
+            self._qfrc_rows[i][:] = data.qfrc_actuator
+        if not (self._watch and data.ncon):
+            return
+        con = data.contact
+        self._touching.append(i)
+        self._geoms.append(con.geom.copy())
+        if self.contact_positions:
+            self._points.append(con.pos.copy())
+        if self.contact_forces:  # the solver's rows, decoded into normal forces after the run
+            self._efc_address.append(con.efc_address.copy())
+            self._efc_force.append(data.efc_force.copy())
+            if not self._elliptic:
+                self._dims.append(con.dim.copy())
+
+    def _normal_forces(self) -> NDArray[np.float64]:
+        """Each recorded contact's normal force [N], as ``mj_contactForce``'s first component: an elliptic cone's
+        first constraint row; the sum of a pyramid's 2 (dim − 1) edge rows (one row for a frictionless
+        contact); 0 for a contact the solver excluded."""
+        offsets = np.cumsum([0] + [len(f) for f in self._efc_force[:-1]])
+        adr = np.concatenate(self._efc_address)
+        start = adr + np.repeat(offsets, [len(a) for a in self._efc_address])
+        efc = np.concatenate(self._efc_force)
+        if self._elliptic:
+            f = efc[np.where(adr >= 0, start, 0)]
+        else:
+            rows = np.maximum(1, 2 * (np.concatenate(self._dims) - 1))
+            total = np.concatenate([[0.0], np.cumsum(efc)])
+            f = total[np.where(adr >= 0, start + rows, 0)] - total[np.where(adr >= 0, start, 0)]
+        return np.where(adr >= 0, f, 0.0)
 
     def field(self, name: str) -> NDArray[np.float64]:
         """One state field over time, e.g. ``field("qpos")`` of shape (n, nq)."""
@@ -102,78 +152,48 @@ class TrajectoryLogger:
         model = self._model
         scratch = mujoco.MjData(model)
         n = self.n
+        set_state, states = mujoco.mj_setState, self._rows
+        for i in range(self.n_solved, n):  # the final state (no solve followed it in the loop): solve it here
+            set_state(model, scratch, states[i], STATE_SPEC)
+            mujoco.mj_forward(model, scratch)
+            self._record(scratch, i)
         # Whole arrays are copied per sample (a plain memcpy) and the named rows picked out afterwards:
-        # per-sample fancy indexing costs more than the physics it replays.
+        # per-sample fancy indexing costs more than the kinematics it replays.
         want_sites, want_bodies = bool(self._site_ids), bool(self._body_ids)
         site_pos = np.zeros((n, model.nsite, 3)) if want_sites else None
         site_mat = np.zeros((n, model.nsite, 9)) if want_sites else None
         body_pos = np.zeros((n, model.nbody, 3)) if want_bodies else None
         body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
+        if want_sites or want_bodies:
+            sx, sm, bx, bq = scratch.site_xpos, scratch.site_xmat, scratch.xpos, scratch.xquat
+            kinematics = mujoco.mj_kinematics
+            for i in range(n):
+                set_state(model, scratch, states[i], STATE_SPEC)
+                kinematics(model, scratch)
+                if want_sites:
+                    site_pos[i] = sx  # type: ignore[index]
+                    site_mat[i] = sm  # type: ignore[index]
+                if want_bodies:
+                    body_pos[i] = bx  # type: ignore[index]
+                    body_quat[i] = bq  # type: ignore[index]
         watched: dict[str, NDArray[Any]] = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
         normal: dict[str, NDArray[Any]] = {}
         if self.contact_forces:
             normal = {name: np.zeros(n) for name in self.watch_contacts}
-        qfrc_actuator = np.zeros((n, model.nv)) if self.actuator_forces else None
-        force6 = np.zeros(6)
-        member = {}
-        for name, (group_a, group_b) in self.watch_contacts.items():
-            in_a = np.zeros(model.ngeom, dtype=bool)
-            in_b = np.zeros(model.ngeom, dtype=bool)
-            in_a[list(group_a)] = True
-            in_b[list(group_b)] = True
-            member[name] = (in_a, in_b)
-        sx, sm, bx, bq = scratch.site_xpos, scratch.site_xmat, scratch.xpos, scratch.xquat
-        set_state, states = mujoco.mj_setState, self._rows
-        kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
-        forward, fwd_position = self.contact_forces, self.actuator_forces
-        watch = bool(watched)
-        touching: list[int] = []  # ticks with contacts, and their contacts' geoms and normal forces
-        geom1: list[NDArray[np.int32]] = []
-        geom2: list[NDArray[np.int32]] = []
-        forces: list[NDArray[np.float64]] = []
-        points: list[NDArray[np.float64]] = []
         located: dict[str, NDArray[Any]] = {}
         for name in self.contact_positions:
             located[f"contact_tick/{name}"] = np.zeros(0, dtype=np.int64)
             located[f"contact_pos/{name}"] = np.zeros((0, 3))
-        for i in range(n):
-            set_state(model, scratch, states[i], STATE_SPEC)
-            if forward:
-                mujoco.mj_forward(model, scratch)
-            elif fwd_position:
-                mujoco.mj_fwdPosition(model, scratch)
-                mujoco.mj_fwdVelocity(model, scratch)
-                mujoco.mj_fwdActuation(model, scratch)
-            else:
-                kinematics(model, scratch)
-                collision(model, scratch)
-            if qfrc_actuator is not None:
-                qfrc_actuator[i] = scratch.qfrc_actuator
-            if want_sites:
-                site_pos[i] = sx  # type: ignore[index]
-                site_mat[i] = sm  # type: ignore[index]
-            if want_bodies:
-                body_pos[i] = bx  # type: ignore[index]
-                body_quat[i] = bq  # type: ignore[index]
-            nc = scratch.ncon
-            if watch and nc:  # the contacts' geoms, classified into the watched pairs after the loop, at once
-                touching.append(i)
-                geom1.append(scratch.contact.geom1.copy())
-                geom2.append(scratch.contact.geom2.copy())
-                if self.contact_positions:
-                    points.append(scratch.contact.pos.copy())
-                if normal:
-                    f = np.empty(nc)
-                    for c in range(nc):
-                        mujoco.mj_contactForce(model, scratch, c, force6)
-                        f[c] = force6[0]  # the normal component, in the contact frame [N]
-                    forces.append(f)
-        if touching:
-            tick = np.repeat(np.array(touching), [len(g) for g in geom1])
-            g1, g2 = np.concatenate(geom1), np.concatenate(geom2)
-            f_all = np.concatenate(forces) if normal else None
-            p_all = np.concatenate(points) if points else np.zeros((0, 3))
-            for name, (in_a, in_b) in member.items():
+        if self._touching:
+            tick = np.repeat(np.array(self._touching), [len(g) for g in self._geoms])
+            g1, g2 = np.concatenate(self._geoms).T
+            f_all = self._normal_forces() if self.contact_forces else None
+            p_all = np.concatenate(self._points) if self._points else np.zeros((0, 3))
+            for name, (group_a, group_b) in self.watch_contacts.items():
+                in_a = np.zeros(model.ngeom, dtype=bool)
+                in_b = np.zeros(model.ngeom, dtype=bool)
+                in_a[list(group_a)] = True
+                in_b[list(group_b)] = True
                 hits = (in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])
                 watched[name] = np.bincount(tick[hits], minlength=n).astype(np.int32)
                 if f_all is not None:
@@ -190,8 +210,8 @@ class TrajectoryLogger:
                          "body_quat": body_quat, "ncon": self._ncon[:n].copy(),
                          **{f"contacts/{k}": v for k, v in watched.items()},
                          **{f"contact_force/{k}": v for k, v in normal.items()}, **located}
-        if qfrc_actuator is not None:
-            self._derived["qfrc_actuator"] = qfrc_actuator
+        if self._qfrc_actuator is not None:
+            self._derived["qfrc_actuator"] = self._qfrc_actuator[:n].copy()
         return self._derived
 
     def site_pos(self, name: str) -> NDArray[np.float64]:
