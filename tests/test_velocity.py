@@ -97,3 +97,79 @@ def test_the_null_space_is_why_the_hand_holds():
 def test_the_other_arm_holds_still():
     m = VelocityTask().run(load("velocity-circle"), HEADLESS).metrics
     assert m["other_arm_drift_m"] < 1e-4
+
+
+VELOCITY_SCENARIOS = sorted(p.stem for p in SCENARIOS_DIR.glob("velocity-*.toml"))
+
+
+@pytest.mark.parametrize("name", VELOCITY_SCENARIOS)
+def test_the_5_ms_discrete_step_gives_the_2_ms_results(name, monkeypatch):
+    """The velocity scenes step at 5 ms with MuJoCo's discrete integrator: every scenario's verdict and metrics
+    are those of the table scene's own 2 ms implicitfast step, to a tenth of a millimetre (5 % for the larger
+    errors), a twentieth of a degree, and the same clamped ticks, lifts and contacts. Two measure the servos'
+    transients, which the step size does shape: the TCP speed error (its RMS within 0.5 mm/s; measured 0.2)
+    and the ticks spent at a joint limit's margin (within 5 %; pick-behind's 407 are 390)."""
+    import dezniro.tasks.velocity as velocity
+
+    sc = load(name)
+    fine = None
+    with monkeypatch.context() as patch:
+        patch.setattr(velocity, "VELOCITY_TIMESTEP_S", 0.002)
+        patch.setattr(velocity, "VELOCITY_INTEGRATOR", mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+        fine = VelocityTask().run(sc, HEADLESS)
+    coarse = VelocityTask().run(sc, HEADLESS)
+    assert velocity.VELOCITY_TIMESTEP_S == 0.005
+    a, b = fine.metrics, coarse.metrics
+    assert a.keys() == b.keys()
+    compared = 0
+    for key, va in a.items():
+        vb = b[key]
+        if isinstance(va, bool) or va is None or isinstance(va, str):
+            assert va == vb, key
+        elif key == "limit_ticks":
+            assert vb == pytest.approx(va, rel=0.05), key
+        elif isinstance(va, int):
+            assert va == vb, key  # clamped ticks, lifts, contacts
+        elif key.endswith("_m_s"):
+            assert vb == pytest.approx(va, abs=5e-4, rel=0.05), key
+        elif key.endswith("_deg"):
+            assert vb == pytest.approx(va, abs=0.05, rel=0.05), key
+        elif key.endswith(("_m", "_mm")):
+            scale = 1e3 if key.endswith("_mm") else 1.0
+            assert vb == pytest.approx(va, abs=1e-4 * scale, rel=0.05), key
+        else:
+            continue
+        compared += 1
+    assert compared >= 10
+
+
+def test_the_arm_only_model_puts_the_hand_where_the_whole_world_does():
+    """mink solves on the world with one arm's seven joints only: for the same seven angles (random, within
+    the joints' ranges) its TCP pose is the whole world's to 1e-12, and its hand Jacobian over the seven the
+    whole world's columns of them."""
+    from dezniro.control.velocity import arm_only_model
+    from dezniro.robots.denir import DenirConfig, joint_dof_indices, joint_qpos_indices
+    from dezniro.scenes import table
+    from dezniro.scenes.objects import ObjectsConfig
+
+    spec = table.build(DenirConfig(arms="velocity"), ObjectsConfig()).spec
+    full = spec.compile()
+    arm = arm_only_model(spec, "left")
+    assert arm.nv == 7 and arm.nu == 0
+    rng = np.random.default_rng(3)
+    df, da = mujoco.MjData(full), mujoco.MjData(arm)
+    qf, qa = joint_qpos_indices(full, "left"), joint_qpos_indices(arm, "left")
+    lo, hi = arm.jnt_range.T
+    site_f, site_a = full.site("left/tcp").id, arm.site("left/tcp").id
+    jf, ja = np.zeros((6, full.nv)), np.zeros((6, arm.nv))
+    for _ in range(20):
+        q = rng.uniform(lo, hi)
+        df.qpos[qf], da.qpos[qa] = q, q
+        mujoco.mj_forward(full, df)
+        mujoco.mj_forward(arm, da)
+        np.testing.assert_allclose(da.site_xpos[site_a], df.site_xpos[site_f], atol=1e-12)
+        np.testing.assert_allclose(da.site_xmat[site_a], df.site_xmat[site_f], atol=1e-12)
+        mujoco.mj_jacSite(full, df, jf[:3], jf[3:], site_f)
+        mujoco.mj_jacSite(arm, da, ja[:3], ja[3:], site_a)
+        np.testing.assert_allclose(ja[:, joint_dof_indices(arm, "left")], jf[:, joint_dof_indices(full, "left")],
+                                   atol=1e-12)

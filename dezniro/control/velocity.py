@@ -20,6 +20,7 @@ from typing import Protocol
 import mink
 import mujoco
 import numpy as np
+import qpsolvers
 from numpy.typing import NDArray
 
 from dezniro.control.cartesian import PoseTrajectory, min_jerk
@@ -158,32 +159,59 @@ class TwistPinv:
         return arm.limit(qd, q)
 
 
+def arm_only_model(spec: mujoco.MjSpec, side: str) -> mujoco.MjModel:
+    """A copy of a world whose only joints are one arm's seven (every other body fixed where its joints' zero
+    puts it) and without actuators: what mink needs to solve for that arm. Its QP then has 7 variables instead
+    of the whole robot's; the arm's hand is where it is in the whole world for the same seven angles (test)."""
+    arm = spec.copy()
+    keep = {f"{side}/{j}" for j in ARM_JOINTS}
+    for joint in list(arm.joints):
+        if joint.name not in keep:
+            arm.delete(joint)
+    for act in list(arm.actuators):
+        arm.delete(act)
+    for key in list(arm.keys):
+        arm.delete(key)
+    return arm.compile()
+
+
 class MinkVelocity:
     """The same frame task solved by mink's differential IK each tick (a QP with the joint and speed limits as
-    constraints), this arm's joint velocities sent to the same servos. No other joint moves this hand, so the
-    damped QP leaves them at zero; they are not frozen with equality constraints, which with a joint resting
-    on its stop (a finger) make the problem degenerate and the solver fail."""
+    constraints), the joint velocities sent to this arm's servos. mink works on ``ik_model``, the world with
+    only this arm's joints (``arm_only_model``), set to this arm's angles each tick.
 
-    def __init__(self, side: str, reference: PoseTrajectory, dt_s: float, damping: float) -> None:
+    ``mink.solve_ik`` is mink's ``build_ik`` and the QP solve, after a check of the configuration's limits
+    that with ``safety_break`` off only prints; the controller calls the two itself (``ArmState.limit``
+    guards the limits each tick), which saves the check's ~30 µs a tick."""
+
+    def __init__(self, side: str, reference: PoseTrajectory, dt_s: float, damping: float,
+                 ik_model: mujoco.MjModel) -> None:
         self.side, self.reference, self.dt, self.damping = side, reference, dt_s, damping
+        self.ik_model = ik_model
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self.arm = ArmState(model, self.side)
-        self.cfg = mink.Configuration(model)
+        ik = self.ik_model
+        self.cfg = mink.Configuration(ik)
+        self._ik_qadr = np.array(joint_qpos_indices(ik, self.side))
+        self._ik_dofs = np.array(joint_dof_indices(ik, self.side))
+        self._q = ik.qpos0.copy()
         self.task = mink.FrameTask(f"{self.side}/tcp", "site", position_cost=1.0, orientation_cost=1.0)
         speeds = {f"{self.side}/{j}": float(v) for j, v in zip(ARM_JOINTS, self.arm.speed)}
-        self.limits: list[mink.Limit] = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, speeds)]
-
+        self.limits: list[mink.Limit] = [mink.ConfigurationLimit(ik), mink.VelocityLimit(ik, speeds)]
 
     def __call__(self, data: mujoco.MjData) -> Vec:
         p_des, q_des, _ = self.reference.at(data.time + self.dt)
-        self.cfg.update(data.qpos.copy())
+        q = data.qpos[self.arm.qadr]
+        self._q[self._ik_qadr] = q
+        self.cfg.update(self._q)
         self.task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(q_des), p_des))
-        try:
-            v = mink.solve_ik(self.cfg, [self.task], self.dt, "daqp", damping=self.damping, limits=self.limits)
-        except mink.NoSolutionFound as err:
-            raise ControllerFailed(f"mink's differential IK has no solution at t = {data.time:.3f} s: {err}") from None
-        return self.arm.limit(v[self.arm.dofs], data.qpos[self.arm.qadr])
+        problem = mink.build_ik(self.cfg, [self.task], self.dt, self.damping, self.limits)
+        result = qpsolvers.solve_problem(problem, solver="daqp")
+        if not result.found or result.x is None:
+            raise ControllerFailed(f"mink's differential IK has no solution at t = {data.time:.3f} s "
+                                   "(solver daqp)")
+        return self.arm.limit(result.x[self._ik_dofs] / self.dt, q)
 
 
 class StopAt:

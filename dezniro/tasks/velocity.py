@@ -23,7 +23,15 @@ from dezniro import plots
 from dezniro.control.cartesian import PoseTrajectory
 from dezniro.control.groups import GroupedController
 from dezniro.control.sequence import FINGER_CLOSED_M, FINGER_OPEN_M, GripperSequence, Timeline
-from dezniro.control.velocity import CommandStream, ElbowAway, MinkVelocity, Posture, StopAt, TwistPinv
+from dezniro.control.velocity import (
+    CommandStream,
+    ElbowAway,
+    MinkVelocity,
+    Posture,
+    StopAt,
+    TwistPinv,
+    arm_only_model,
+)
 from dezniro.errors import ScenarioError
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.kinematics.ik import ArmIk
@@ -50,6 +58,12 @@ from dezniro.tasks.base import (
 Vec3 = tuple[float, float, float]
 REST_RAD_S = 0.01  # every joint slower than this: the arm is at rest
 POSTURE_OFFSET_RAD = (0.5, 0.0, -0.6, 0.0, 0.0, 0.0, 0.0)  # where IK starts looking for the other solution
+# The velocity servos' law is their damping, kv (ctrl − q̇). MuJoCo's discrete integrator solves that damping
+# implicitly together with the contacts, so the velocity scenes step at 5 ms (two steps a 100 Hz tick) with
+# the results of the table's 2 ms implicitfast step (a test compares every scenario's metrics); implicitfast
+# at 5 ms lets the brick slip 2 cm in the grasp.
+VELOCITY_TIMESTEP_S = 0.005
+VELOCITY_INTEGRATOR = mujoco.mjtIntegrator.mjINT_DISCRETE
 
 
 @dataclass(frozen=True)
@@ -127,6 +141,14 @@ def reference_of(r: ReferenceConfig, p0: np.ndarray, q0: np.ndarray) -> tuple[Po
     return path, None
 
 
+def build_world(p: VelocityParams) -> table.World:
+    """The table with DE NIRO on its velocity servos and the objects, at the velocity scenes' physics step."""
+    world = table.build(DenirConfig(arms="velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+    world.spec.option.timestep = VELOCITY_TIMESTEP_S
+    world.spec.option.integrator = VELOCITY_INTEGRATOR
+    return world
+
+
 class VelocityTask:
     """``task = "velocity"``."""
 
@@ -148,7 +170,7 @@ class VelocityTask:
                                 "holds its pose: use reference.kind = 'hold'")
         if p.reference.kind == "pick" and not p.bricks:
             raise ScenarioError(f"{src}: key 'bricks': a pick needs a brick to pick")
-        world = table.build(DenirConfig(arms="velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+        world = build_world(p)
         compile_checked(world.spec, scenario, p.control_dt_s)
 
     def metric_names(self, scenario: Scenario[VelocityParams]) -> set[str]:
@@ -180,7 +202,7 @@ class VelocityTask:
         p = scenario.params
         c, r, side = p.controller, p.reference, p.arm
         other = "right" if side == "left" else "left"
-        world = table.build(DenirConfig(arms="velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+        world = build_world(p)
         model = compile_spec(world.spec)
         q_start = arm_qpos(model, model.qpos0)
         ik = ArmIk(model)
@@ -204,7 +226,8 @@ class VelocityTask:
         mujoco.mju_mat2Quat(quat0, scratch.site(f"{side}/tcp").xmat)
         path, close_s = reference_of(r, p0, quat0)
         if c.kind == "mink":
-            inner: TwistPinv | MinkVelocity = MinkVelocity(side, path, c.twist_dt_s, c.mink_damping)
+            inner: TwistPinv | MinkVelocity = MinkVelocity(side, path, c.twist_dt_s, c.mink_damping,
+                                                           arm_only_model(world.spec, side))
         else:
             secondary = (Posture(q_des, c.posture_gain, c.twist_dt_s) if q_des is not None else
                          ElbowAway(c.obstacle, c.elbow_speed_m_s, c.elbow_influence_m, c.elbow_epsilon)
