@@ -164,7 +164,8 @@ def bench_controller_cost(name: str) -> dict[str, float]:
         t0 = time.perf_counter()
         mujoco.mj_step(m, d)  # one physics step of the tick's five, timed alone
         steps.append(time.perf_counter() - t0)
-        mujoco.mj_step(m, d, ep.substeps - 2)
+        if ep.substeps > 2:
+            mujoco.mj_step(m, d, ep.substeps - 2)
         mujoco.mj_step1(m, d)
     c, p = statistics.median(calls), statistics.median(steps)
     return {"controller_us_per_tick": c * 1e6, "physics_step_us": p * 1e6, "ratio": c / p}
@@ -442,6 +443,22 @@ def print_drives(loop_section: dict[str, float], realtime: dict[str, dict[str, f
         print(f"| {name} | {r['realtime_factor']:.0f}x ({r['sim_s']:.0f} s in {r['wall_s']:.3f} s) | ≥ 80x |")
 
 
+def print_interact(sections: dict[str, Any], realtime: dict[str, dict[str, float]]) -> None:
+    for label, what in (("pinv", "twist + J+ + null space, velocity-elbow-avoid"),
+                        ("pinv_circle", "twist + J+, velocity-circle"), ("mink", "mink QP, velocity-circle-mink")):
+        c = sections[f"controller_{label}"]
+        print(f"| velocity controller per tick, {what} (µs) | {c['controller_us_per_tick']:.1f} | one physics step "
+              f"{c['physics_step_us']:.1f} | {c['ratio']:.2f}x | ≤ 3x |")
+    rw = sections["robustness_wall_demolish"]
+    print(f"| wall-demolish robustness (perturbed start) | {rw['succeeded']} / {rw['seeds']} seeds | | | |")
+    for name, r in realtime.items():
+        print(f"| {name} | {r['sim_s']:.0f} s in {r['wall_s']:.3f} s | {r['realtime_factor']:.1f}x |")
+    for r in sections["wall_sizes"].values():
+        print(f"| {r['bricks']} bricks | {r['ours_s_per_sim_s']:.3f} | {r['raw_mj_step_s_per_sim_s']:.3f} | "
+              f"{r['raw_no_sleep_s_per_sim_s']:.3f} | {r['realtime_factor']:.1f}x | "
+              f"{r['knocked_fraction'] * 100:.0f} % |")
+
+
 def update_sections(out: Path, **sections: Any) -> None:
     """Replace these sections of the results file, keeping the others (a run of one section alone)."""
     previous = json.loads(out.read_text()) if out.is_file() else {}
@@ -451,7 +468,7 @@ def update_sections(out: Path, **sections: Any) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
-    parser.add_argument("--only", choices=("sweeps", "drives", "planning"),
+    parser.add_argument("--only", choices=("sweeps", "drives", "planning", "interact"),
                         help="run one section alone, print it and update that section of --out")
     args = parser.parse_args()
     if args.only == "sweeps":
@@ -463,6 +480,17 @@ def main() -> int:
         section = bench_planning()
         update_sections(args.out, planning=section)
         print_planning(section)
+        return 0
+    if args.only == "interact":  # the velocity and torque scenarios, their controllers, the wall's sizes
+        previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
+        sections = {"controller_pinv": bench_controller_cost("velocity-elbow-avoid"),
+                    "controller_pinv_circle": bench_controller_cost("velocity-circle"),
+                    "controller_mink": bench_controller_cost("velocity-circle-mink")}
+        realtime = {**bench_realtime("velocity-"), **bench_realtime("table-wipe"), **bench_realtime("wall-")}
+        sections["wall_sizes"] = bench_wall_sizes()
+        sections["robustness_wall_demolish"] = bench_robustness("wall-demolish", 10)
+        update_sections(args.out, realtime={**previous.get("realtime", {}), **realtime}, **sections)
+        print_interact(sections, realtime)
         return 0
     if args.only == "drives":
         previous = json.loads(args.out.read_text()) if args.out.is_file() else {}

@@ -20,6 +20,7 @@ The gripper is driven by ``TorqueGripper``, which reads the arm's release flag.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -27,7 +28,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, GripperSequence, Timeline
-from dezniro.kinematics.twist import twist
 from dezniro.robots.actuators import POSITION_KP, POSITION_KV
 from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
 
@@ -81,12 +81,14 @@ class TorqueArm:
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self.model = model
-        self.qadr = np.array(joint_qpos_indices(model, self.side))
-        self.dofs = np.array(joint_dof_indices(model, self.side))
+        # the arm's joints are one chain: its qpos and dof addresses run on, so slices (views) pick them out
+        self.qadr = contiguous(joint_qpos_indices(model, self.side))
+        self.dofs = contiguous(joint_dof_indices(model, self.side))
         self.site = model.site(f"{self.side}/tcp").id
         acts = [model.actuator(f"{self.side}/{j}").id for j in ARM_JOINTS]
         self.lo, self.hi = model.actuator_ctrlrange[acts].T.copy()
         self._jac = np.zeros((6, model.nv))
+        self._jp, self._jr = self._jac[:3], self._jac[3:]  # mj_jacSite writes into the two halves
         self._qacc = np.zeros(model.nv)
         self._tau = np.zeros(model.nv)
         self._quat = np.zeros(4)
@@ -98,12 +100,13 @@ class TorqueArm:
         self._q_hold: Vec | None = None
         self._ref: Vec | None = None
         self._quat_ref: Vec | None = None
-        g = self.gains  # as arrays once, not per tick
-        self._kp_lin, self._kd_lin = np.array(g.kp_n_m), np.array(g.kd_n_s_m)
-        self._kp_rot, self._kd_rot = np.array(g.kp_rot_nm_rad), np.array(g.kd_rot_nm_s_rad)
-        self._forces = [np.array(ph.force_n, dtype=float) for ph in self.phases]
+        g = self.gains  # as tuples of floats once, not per tick
+        self._kp_lin, self._kd_lin = tuple(map(float, g.kp_n_m)), tuple(map(float, g.kd_n_s_m))
+        self._kp_rot, self._kd_rot = tuple(map(float, g.kp_rot_nm_rad)), tuple(map(float, g.kd_rot_nm_s_rad))
+        self._forces = [tuple(map(float, ph.force_n)) for ph in self.phases]
+        self._ref_list = (0.0, 0.0, 0.0)
         self._wrench = np.zeros(6)
-        self._zero = np.zeros(len(self.dofs))
+        self._zero = np.zeros(len(ARM_JOINTS))
 
     def _bias(self, data: mujoco.MjData) -> Vec:
         return data.qfrc_bias[self.dofs] if self.compensate else self._zero
@@ -125,6 +128,7 @@ class TorqueArm:
         self.phase_started_s = data.time
         ref = self._phase().ref_m
         self._ref = p.copy() if ref is None else np.asarray(ref, dtype=float)
+        self._ref_list = tuple(self._ref.tolist())
 
     def _phase_over(self, data: mujoco.MjData, p: Vec) -> bool:
         phase = self._phase()
@@ -168,21 +172,47 @@ class TorqueArm:
         return self._clip(self._servo(data, self._q_hold, self._zero, self._zero))
 
     def _force(self, data: mujoco.MjData, p: Vec, push: bool = True) -> Vec:
-        """The lab's τ = Jᵀ [F; M] with the Cartesian PD, plus bias and joint damping."""
-        jp, jr = self._jac[:3], self._jac[3:]
-        mujoco.mj_jacSite(self.model, data, jp, jr, self.site)
-        j = self._jac[:, self.dofs]
+        """The lab's τ = Jᵀ [F; M] with the Cartesian PD, plus bias and joint damping. The wrench's six numbers
+        are plain floats (numpy's cost is per call, not per number)."""
+        mujoco.mj_jacSite(self.model, data, self._jp, self._jr, self.site)
+        j = self._jac[:, self.dofs].copy()  # C-ordered, as the products below expect
         qd = data.qvel[self.dofs]
-        vel = j @ qd
+        vx, vy, vz, wx, wy, wz = (j @ qd).tolist()
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
         assert self._ref is not None and self._quat_ref is not None
-        rot = twist(p, self._quat, p, self._quat_ref, 1.0)[3:]  # r θ from the hand to its reference orientation
-        w = self._wrench
-        w[:3] = self._kp_lin * (self._ref - p) - self._kd_lin * vel[:3]
-        if push:
-            w[:3] += self._forces[self.k % len(self.phases)]
-        w[3:] = self._kp_rot * rot - self._kd_rot * vel[3:]
-        return j.T @ w + self._bias(data) - self.gains.joint_kd * qd
+        rx, ry, rz = rotation_vector(self._quat, self._quat_ref)  # r θ from the hand to its reference orientation
+        (px, py, pz), (ax, ay, az) = p.tolist(), self._ref_list
+        (kx, ky, kz), (dx, dy, dz) = self._kp_lin, self._kd_lin
+        (kax, kay, kaz), (dax, day, daz) = self._kp_rot, self._kd_rot
+        fx, fy, fz = self._forces[self.k % len(self.phases)] if push else (0.0, 0.0, 0.0)
+        self._wrench[:] = (kx * (ax - px) - dx * vx + fx, ky * (ay - py) - dy * vy + fy, kz * (az - pz) - dz * vz + fz,
+                           kax * rx - dax * wx, kay * ry - day * wy, kaz * rz - daz * wz)
+        return j.T @ self._wrench + self._bias(data) - self.gains.joint_kd * qd
+
+
+def contiguous(indices: list[int]) -> slice | NDArray[np.intp]:
+    """A run of consecutive indices as a slice (indexing with it is a view, no copy); others as an array."""
+    if indices == list(range(indices[0], indices[0] + len(indices))):
+        return slice(indices[0], indices[0] + len(indices))
+    return np.array(indices, dtype=np.intp)
+
+
+def rotation_vector(q: Vec, q_ref: Vec) -> tuple[float, float, float]:
+    """r θ of Δq = q_ref ⊗ q⁻¹ (θ wrapped to (−π, π]): the rotational part of ``twist`` with Δt = 1."""
+    aw, ax, ay, az = q_ref.tolist()
+    bw, bx, by, bz = q.tolist()
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = -aw * bx + ax * bw - ay * bz + az * by
+    y = -aw * by + ax * bz + ay * bw - az * bx
+    z = -aw * bz - ax * by + ay * bx + az * bw
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-15:
+        return 0.0, 0.0, 0.0
+    theta = 2.0 * math.atan2(s, w)
+    if theta > math.pi:
+        theta -= 2.0 * math.pi
+    k = theta / s
+    return x * k, y * k, z * k
 
 
 class TorqueGripper:

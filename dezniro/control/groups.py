@@ -72,6 +72,7 @@ class Hold:
         self._any_vel, self._any_mot = bool(self._vel.any()), bool(self._mot.any())
         self._out = np.zeros(len(ids))
         self._out[self._pos] = self._hold[self._pos]  # a position servo's target never changes
+        self.constant = not (self._any_vel or self._any_mot)  # then the command is the same every tick
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
         # Element by element the same arithmetic as per joint, as whole-vector operations (the hot path).
@@ -87,7 +88,8 @@ class Hold:
 
 
 class GroupedController:
-    """Calls each group's controller and writes its command into that group's actuators."""
+    """Calls each group's controller and writes its command into that group's actuators (a controller whose
+    ``constant`` is true after its reset, as a hold on position servos, is asked once, at the reset)."""
 
     def __init__(self, groups: Groups, controllers: Mapping[str, Controller]) -> None:
         unknown = sorted(set(controllers) - set(groups))
@@ -98,12 +100,15 @@ class GroupedController:
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self._routes = []
+        self._out = np.zeros(model.nu)
         for name, acts in self.groups.items():
             ids = np.array([resolve(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in acts], dtype=np.intp)
             controller = self.controllers[name]
             controller.reset(model, data)
-            self._routes.append((ids, controller))
-        self._out = np.zeros(model.nu)
+            if getattr(controller, "constant", False):  # a hold on position servos: written once, here
+                self._out[ids] = controller(data)
+            else:
+                self._routes.append((ids, controller))
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
         out = self._out

@@ -42,10 +42,19 @@ ArmMode = ArmActuation | Literal["rigid"]
 
 @dataclass(frozen=True)
 class DenirConfig:
-    """The robot a scenario uses: the arms' actuator set (or rigid arms) and whether the base drives."""
+    """The robot a scenario uses: the arms' actuator set (or rigid arms) and whether the base drives.
+    ``left_arm`` / ``right_arm`` give one arm its own set instead of ``arms``, as Baxter runs each limb in its
+    own control mode (a torque scenario's idle arm holds on its position servos)."""
 
     arms: ArmMode = "position"
     base: BaseMode = "fixed"
+    left_arm: ArmMode | None = None
+    right_arm: ArmMode | None = None
+
+    def arm_mode(self, side: str) -> ArmMode:
+        """The actuator set (or ``rigid``) of the arm on ``side``."""
+        own = self.left_arm if side == "left" else self.right_arm
+        return own if own is not None else self.arms
 
 
 def attach(world: mujoco.MjSpec, frame: str, config: DenirConfig) -> dict[str, tuple[str, ...]]:
@@ -62,11 +71,12 @@ def attach(world: mujoco.MjSpec, frame: str, config: DenirConfig) -> dict[str, t
     world.attach(mujoco.MjSpec.from_file(str(TORSO_FILE)), prefix="torso/", frame=world.frame("base/torso_mount"))
     for side in ARMS:
         arm = mujoco.MjSpec.from_file(str(ARM_FILE))
-        if config.arms == "rigid":
+        mode = config.arm_mode(side)
+        if mode == "rigid":
             freeze(arm, {**dict(zip(ARM_JOINTS, tucked(side))), **open_fingers()})
         else:
-            add_arm_actuators(arm, config.arms)
-        if config.base == "wheeled" or config.arms == "rigid":
+            add_arm_actuators(arm, mode)
+        if config.base == "wheeled" or mode == "rigid":
             # MuJoCo's gravity compensation is a force on each body, which under a free joint lifts the
             # whole robot too (by the arms' 40 kg): on a driving base, the arms' weight is carried by the
             # floor and their joint servos, as on the real robot.
@@ -85,9 +95,9 @@ def groups(config: DenirConfig) -> dict[str, tuple[str, ...]]:
     out: dict[str, tuple[str, ...]] = {}
     if config.base == "wheeled":
         out["base"] = tuple(f"base/{w}" for w in WHEELS)
-    if config.arms == "rigid":
-        return out
     for side in ARMS:
+        if config.arm_mode(side) == "rigid":
+            continue
         out[f"{side}_arm"] = tuple(f"{side}/{j}" for j in ARM_JOINTS)
         out[f"{side}_gripper"] = tuple(f"{side}/{f}" for f in FINGERS)
     return out
