@@ -297,3 +297,64 @@ def test_the_logged_contact_count_is_the_simulations_even_asleep(wall_run):
     assert ncon[np.searchsorted(t, 0.05)] > 100
     assert ncon[np.searchsorted(t, 5.0)] < 20
     assert ncon[np.searchsorted(t, m["force_stage_end_s"] + 0.3)] > 50
+
+
+def test_the_wrenchs_rotation_is_the_labs_twist():
+    """The force law's r θ, written on floats, is the rotational part of the lab's twist with Δt = 1 (which is
+    tested against scipy and MuJoCo), for random orientations and their negatives."""
+    from dezniro.control.force import rotation_vector
+    from dezniro.kinematics.twist import twist
+
+    rng = np.random.default_rng(5)
+    p = np.zeros(3)
+    for _ in range(200):
+        q, q_ref = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 4)))
+        for a, b in ((q, q_ref), (-q, q_ref), (q, q)):
+            np.testing.assert_allclose(rotation_vector(a, b), twist(p, a, p, b, 1.0)[3:], atol=1e-12)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_the_idle_arm_holds_on_its_position_servos(side):
+    """A torque scenario's force arm has torque motors and no MuJoCo gravity compensation; the other arm has
+    position servos with it, as Baxter runs each limb in its own mode."""
+    from dezniro.control.groups import actuator_kind
+    from dezniro.tasks.torque import build_world
+
+    from dataclasses import replace
+
+    p = load("table-wipe").params
+    _, model = build_world(replace(p, force=replace(p.force, arm=side)))
+    other = "right" if side == "left" else "left"
+    for j in ("s0", "e1", "w2"):
+        assert actuator_kind(model, model.actuator(f"{side}/{j}").id) == "motor"
+        assert actuator_kind(model, model.actuator(f"{other}/{j}").id) == "position"
+    assert model.body_gravcomp[model.body(f"{side}/e1").id] == 0.0
+    assert model.body_gravcomp[model.body(f"{other}/e1").id] == 1.0
+
+
+def test_a_constant_hold_is_asked_once():
+    """A hold on position servos commands the same targets every tick: the grouped controller asks it at the
+    reset and writes its command once; the other groups are asked every tick."""
+    from dezniro.control.groups import GroupedController, Hold
+    from dezniro.robots import denir
+    from dezniro.scenes import table as table_scene
+
+    world = table_scene.build(DenirConfig(arms="torque", right_arm="position"), ObjectsConfig())
+    model = world.spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = arm_qpos(model, model.qpos0)
+    mujoco.mj_forward(model, data)
+    calls = {}
+
+    class Counted(Hold):
+        def __call__(self, data):
+            calls[self.actuators[0]] = calls.get(self.actuators[0], 0) + 1
+            return super().__call__(data)
+
+    grouped = GroupedController(world.groups, {g: Counted(a) for g, a in world.groups.items()})
+    grouped.reset(model, data)
+    for _ in range(5):
+        out = grouped(data).copy()
+    assert calls["right/s0"] == 1 and calls["left/s0"] == 5  # the torque arm's hold: every tick, not at the reset
+    right = [model.actuator(f"right/{j}").id for j in denir.ARM_JOINTS]
+    np.testing.assert_array_equal(out[right], data.qpos[joint_qpos_indices(model, "right")])
