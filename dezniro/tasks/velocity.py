@@ -142,8 +142,11 @@ def reference_of(r: ReferenceConfig, p0: np.ndarray, q0: np.ndarray) -> tuple[Po
 
 
 def build_world(p: VelocityParams) -> table.World:
-    """The table with DE NIRO on its velocity servos and the objects, at the velocity scenes' physics step."""
-    world = table.build(DenirConfig(arms="velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+    """The table with DE NIRO and the objects, at the velocity scenes' physics step: the controlled arm on its
+    velocity servos, the other holding on its position servos (Baxter runs each limb in its own mode)."""
+    other = "right" if p.arm == "left" else "left"
+    robot = DenirConfig(arms="velocity", **{f"{other}_arm": "position"})  # type: ignore[arg-type]
+    world = table.build(robot, ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
     world.spec.option.timestep = VELOCITY_TIMESTEP_S
     world.spec.option.integrator = VELOCITY_INTEGRATOR
     return world
