@@ -41,7 +41,7 @@ from dezniro.plan.grid import load_map as load_occupancy
 from dezniro.runner import execute
 from dezniro.scenario import scenario_files
 from dezniro.sim import loop
-from dezniro.sim.episode import HEALTH_CHECK_TICKS, check_health
+from dezniro.sim.episode import HEALTH_CHECK_TICKS, check_health, solve_observers
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks import load, simulated, task_of
 from dezniro.tasks.base import HEADLESS, RunContext, Setup, simulate
@@ -54,10 +54,13 @@ ALL_CORES = RunContext(out_dir=None, video=False, jobs=0)  # headless, a sweep's
 
 def previous_loop(model: mujoco.MjModel, data: mujoco.MjData, controller: Any, observers: Sequence[Any],
                   n_ticks: int, n_sub: int) -> None:
-    """The first platform's step loop (``loop.run`` before the episode existed), as the speed reference."""
+    """The first platform's step loop (``loop.run`` before the episode existed), as the speed reference. The
+    observers' ``solved`` (what the logger reads after the solve, which its replay after the run used to
+    compute) is called where the episode calls it, so both loops do the same observer work."""
     ctrl = data.ctrl
     step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
     rest = n_sub - 1
+    solved_all = solve_observers(observers)
     for chunk in range(0, n_ticks, HEALTH_CHECK_TICKS):
         for _ in range(min(HEALTH_CHECK_TICKS, n_ticks - chunk)):
             step1(model, data)
@@ -65,6 +68,8 @@ def previous_loop(model: mujoco.MjModel, data: mujoco.MjData, controller: Any, o
             for obs in observers:
                 obs(data)
             step2(model, data)
+            for solved in solved_all:
+                solved(data)
             if rest:
                 step(model, data, rest)
         check_health(data)

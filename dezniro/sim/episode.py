@@ -59,13 +59,16 @@ class SolveObserver(Observer, Protocol):
     ``mj_step2``, when ``data.contact``, ``efc_force`` and ``qfrc_actuator`` are those of the state its
     ``__call__`` saw (the integration has moved only positions and velocities on)."""
 
+    needs_solve: bool  # read at each reset: False skips ``solved`` (nothing to read this episode)
+
     def solved(self, data: mujoco.MjData) -> None:
         """The contacts and forces of the tick just observed."""
 
 
 def solve_observers(observers: Sequence[Observer]) -> tuple[Callable[[mujoco.MjData], None], ...]:
-    """The ``solved`` methods of those observers that have one."""
-    return tuple(obs.solved for obs in observers if callable(getattr(obs, "solved", None)))
+    """The ``solved`` methods of those observers that have one and need it."""
+    return tuple(obs.solved for obs in observers
+                 if callable(getattr(obs, "solved", None)) and getattr(obs, "needs_solve", True))
 
 
 InitialState = Callable[[mujoco.MjModel, mujoco.MjData, int], None]

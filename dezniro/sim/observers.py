@@ -62,6 +62,7 @@ class TrajectoryLogger:
         if unknown:
             raise ValueError(f"contact_positions: '{unknown[0]}' is not a watched contact pair")
         self.n = 0
+        self.needs_solve = bool(self.watch_contacts) or actuator_forces  # else the final replay is all it needs
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, n_ticks: int) -> None:
         self._model = model
@@ -153,7 +154,7 @@ class TrajectoryLogger:
         scratch = mujoco.MjData(model)
         n = self.n
         set_state, states = mujoco.mj_setState, self._rows
-        for i in range(self.n_solved, n):  # the final state (no solve followed it in the loop): solve it here
+        for i in range(self.n_solved if self.needs_solve else n, n):  # the final state, which no solve followed
             set_state(model, scratch, states[i], STATE_SPEC)
             mujoco.mj_forward(model, scratch)
             self._record(scratch, i)
