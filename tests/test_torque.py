@@ -299,28 +299,14 @@ def test_the_logged_contact_count_is_the_simulations_even_asleep(wall_run):
     assert ncon[np.searchsorted(t, m["force_stage_end_s"] + 0.3)] > 50
 
 
-def test_the_wrenchs_rotation_is_the_labs_twist():
-    """The force law's r θ, written on floats, is the rotational part of the lab's twist with Δt = 1 (which is
-    tested against scipy and MuJoCo), for random orientations and their negatives."""
-    from dezniro.control.force import rotation_vector
-    from dezniro.kinematics.twist import twist
-
-    rng = np.random.default_rng(5)
-    p = np.zeros(3)
-    for _ in range(200):
-        q, q_ref = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 4)))
-        for a, b in ((q, q_ref), (-q, q_ref), (q, q)):
-            np.testing.assert_allclose(rotation_vector(a, b), twist(p, a, p, b, 1.0)[3:], atol=1e-12)
-
-
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_the_idle_arm_holds_on_its_position_servos(side):
     """A torque scenario's force arm has torque motors and no MuJoCo gravity compensation; the other arm has
     position servos with it, as Baxter runs each limb in its own mode."""
+    from dataclasses import replace
+
     from dezniro.control.groups import actuator_kind
     from dezniro.tasks.torque import build_world
-
-    from dataclasses import replace
 
     p = load("table-wipe").params
     _, model = build_world(replace(p, force=replace(p.force, arm=side)))

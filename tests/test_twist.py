@@ -8,7 +8,17 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dezniro.kinematics.twist import axis_angle, dpinv, dpinv_apply, nullspace, padded, quat_conj, quat_mul, twist
+from dezniro.kinematics.twist import (
+    axis_angle,
+    dpinv,
+    dpinv_apply,
+    nullspace,
+    padded,
+    quat_conj,
+    quat_mul,
+    rotation_vector,
+    twist,
+)
 from dezniro.robots import denir
 from dezniro.scenes import table
 from dezniro.scenes.objects import ObjectsConfig
@@ -47,6 +57,19 @@ def test_axis_angle_matches_scipy_and_wraps_to_minus_pi_pi():
         r2, theta2 = axis_angle(-q)  # the same rotation
         np.testing.assert_allclose(r2 * theta2, r * theta, atol=1e-12)
     assert axis_angle(np.array([1.0, 0.0, 0.0, 0.0]))[1] == 0.0
+
+
+def test_rotation_vector_matches_scipy_and_the_step_by_step_maths():
+    """r θ of q_des ⊗ q⁻¹ on floats: scipy's rotation vector of the same relative rotation, and axis_angle of
+    quat_mul(q_des, quat_conj(q)), for random pairs, their negatives and equal orientations."""
+    qs = random_quats(100)
+    for a, b in zip(qs, qs[::-1]):
+        for q, q_des in ((a, b), (-a, b), (a, -b), (a, a)):
+            ours = np.array(rotation_vector(q, q_des))
+            rel = Rotation.from_quat(q_des, scalar_first=True) * Rotation.from_quat(q, scalar_first=True).inv()
+            np.testing.assert_allclose(ours, rel.as_rotvec(), atol=1e-9)
+            r, theta = axis_angle(quat_mul(q_des, quat_conj(q)))
+            np.testing.assert_allclose(ours, r * theta, atol=1e-12)
 
 
 def test_twist_against_mju_subquat():

@@ -20,7 +20,6 @@ The gripper is driven by ``TorqueGripper``, which reads the arm's release flag.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -28,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, GripperSequence, Timeline
+from dezniro.kinematics.twist import rotation_vector
 from dezniro.robots.actuators import POSITION_KP, POSITION_KV
 from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
 
@@ -195,24 +195,6 @@ def contiguous(indices: list[int]) -> slice | NDArray[np.intp]:
     if indices == list(range(indices[0], indices[0] + len(indices))):
         return slice(indices[0], indices[0] + len(indices))
     return np.array(indices, dtype=np.intp)
-
-
-def rotation_vector(q: Vec, q_ref: Vec) -> tuple[float, float, float]:
-    """r θ of Δq = q_ref ⊗ q⁻¹ (θ wrapped to (−π, π]): the rotational part of ``twist`` with Δt = 1."""
-    aw, ax, ay, az = q_ref.tolist()
-    bw, bx, by, bz = q.tolist()
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
-    s = math.sqrt(x * x + y * y + z * z)
-    if s < 1e-15:
-        return 0.0, 0.0, 0.0
-    theta = 2.0 * math.atan2(s, w)
-    if theta > math.pi:
-        theta -= 2.0 * math.pi
-    k = theta / s
-    return x * k, y * k, z * k
 
 
 class TorqueGripper:

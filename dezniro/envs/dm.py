@@ -5,9 +5,10 @@
 
 - ``initialize_episode``: the episode's ``reset(seed)`` on the Physics' data (the scenario's initial state);
 - ``before_step``: the episode's ``apply(action)``: due world changes, ``ctrl = action``, the observers;
-- the Physics steps as the episode integrates (``Episode.integrate``: ``mj_step2``, the observers' ``solved``,
-  ``mj_step`` for the remaining substeps, ``mj_step1``), the very sequence of ``Episode.step``, so a scripted controller driven through the environment gives the
-  trajectory of ``run-scenario`` to the bit (a test checks it);
+- the Physics steps as the episode integrates (``Episode.integrate``: ``mj_step2``, the observers'
+  ``solved``, ``mj_step`` for the remaining substeps, ``mj_step1``), the very sequence of ``Episode.step``,
+  so a scripted controller driven through the environment gives the trajectory of ``run-scenario`` to the
+  bit (a test checks it);
 - action spec: every actuator, in id order, within its control range, named ``<group>/<actuator>``;
 - observations: each actuator group's joint positions and velocities, and the position of every site the
   task logs (``site/<name>``);
@@ -42,8 +43,9 @@ from dezniro.tasks.base import Metrics, Setup, SimulatedTask
 
 class EpisodePhysics(Physics):  # type: ignore[misc]
     """dm_control's Physics stepped as its episode integrates (``mj_step2``, the observers' ``solved``,
-    ``mj_step`` for the rest, ``mj_step1``), without the per-step warning context: the episode checks the state every 50 ticks and at the end, as the
-    run loop does, and raises SimulationDiverged (the check costs ~25 µs a step in Python otherwise)."""
+    ``mj_step`` for the rest, ``mj_step1``), without the per-step warning context: the episode checks the
+    state every 50 ticks and at the end, as the run loop does, and raises SimulationDiverged (the check costs
+    ~25 µs a step in Python otherwise)."""
 
     def after_reset(self) -> None:
         """dm_control's forward after a reset (actuation disabled), then ``mj_step1`` again: the derived

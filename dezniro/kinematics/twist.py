@@ -48,13 +48,10 @@ def axis_angle(q: Vec) -> tuple[Vec, float]:
     return np.array([x / s, y / s, z / s]), theta
 
 
-def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
-    """The lab's task D: the twist [dP, ω] [m/s, rad/s] that reaches (p_des, q_des) from (p, q) in dt_s.
-
-    dP = (P_des − P)/Δt; Δq = q_des ⊗ q⁻¹ as axis r and angle θ; ω = r θ / Δt. ``quat_mul``, ``quat_conj``
-    and ``axis_angle`` are the same steps one by one; here they are written out on floats, since this runs
-    every control tick and numpy's cost is per call, not per number (15 µs against 4).
-    """
+def rotation_vector(q: Vec, q_des: Vec) -> tuple[float, float, float]:
+    """r θ [rad] of the rotation Δq = q_des ⊗ q⁻¹ from q to q_des, θ wrapped to (−π, π]: ``axis_angle`` of
+    ``quat_mul(q_des, quat_conj(q))`` written out on floats (it runs every control tick, and numpy's cost is
+    per call, not per number)."""
     aw, ax, ay, az = q_des.tolist()
     bw, bx, by, bz = q.tolist()  # q⁻¹ = (bw, −bx, −by, −bz)
     w = aw * bw + ax * bx + ay * by + az * bz
@@ -62,14 +59,23 @@ def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
     y = -aw * by + ax * bz + ay * bw - az * bx
     z = -aw * bz - ax * by + ay * bx + az * bw
     s = math.sqrt(x * x + y * y + z * z)
-    k = 0.0
-    if s >= 1e-15:
-        theta = 2.0 * math.atan2(s, w)
-        if theta > math.pi:
-            theta -= 2.0 * math.pi
-        k = theta / (s * dt_s)
+    if s < 1e-15:
+        return 0.0, 0.0, 0.0
+    theta = 2.0 * math.atan2(s, w)
+    if theta > math.pi:
+        theta -= 2.0 * math.pi
+    k = theta / s
+    return x * k, y * k, z * k
+
+
+def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
+    """The lab's task D: the twist [dP, ω] [m/s, rad/s] that reaches (p_des, q_des) from (p, q) in dt_s.
+
+    dP = (P_des − P)/Δt; Δq = q_des ⊗ q⁻¹ as axis r and angle θ; ω = r θ / Δt (``rotation_vector``).
+    """
+    rx, ry, rz = rotation_vector(q, q_des)
     (px, py, pz), (dx, dy, dz) = p.tolist(), p_des.tolist()
-    return np.array([(dx - px) / dt_s, (dy - py) / dt_s, (dz - pz) / dt_s, x * k, y * k, z * k])
+    return np.array([(dx - px) / dt_s, (dy - py) / dt_s, (dz - pz) / dt_s, rx / dt_s, ry / dt_s, rz / dt_s])
 
 
 def dpinv(j: Vec, eps: float) -> Vec:

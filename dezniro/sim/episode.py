@@ -67,8 +67,12 @@ class SolveObserver(Observer, Protocol):
 
 def solve_observers(observers: Sequence[Observer]) -> tuple[Callable[[mujoco.MjData], None], ...]:
     """The ``solved`` methods of those observers that have one and need it."""
-    return tuple(obs.solved for obs in observers
-                 if callable(getattr(obs, "solved", None)) and getattr(obs, "needs_solve", True))
+    out = []
+    for obs in observers:
+        solved = getattr(obs, "solved", None)
+        if callable(solved) and getattr(obs, "needs_solve", True):
+            out.append(solved)
+    return tuple(out)
 
 
 InitialState = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
