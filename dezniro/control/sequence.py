@@ -108,14 +108,14 @@ def straight_move(
     p1, r1 = np.asarray(xyz, dtype=float), rotation_from_rpy(*rpy)
     angle = float(np.linalg.norm((Rotation.from_matrix(r0).inv() * Rotation.from_matrix(r1)).as_rotvec()))
     n = max(1, math.ceil(max(float(np.linalg.norm(p1 - p0)) / WAYPOINT_M, angle / WAYPOINT_RAD)))
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([r0, r1])))
     s = np.linspace(0.0, 1.0, n + 1)
+    turns = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([r0, r1])))(s[1:]).as_matrix()  # one call, all of them
     q = q_full.copy()
     waypoints = [q[idx].copy()]
 
-    for si in s[1:]:
+    for si, turn in zip(s[1:], turns):
         point = p0 + (p1 - p0) * si
-        q = ik.solve(q, side, point, rpy_from_rotation(slerp([si]).as_matrix()[0]))
+        q = ik.solve(q, side, point, rpy_from_rotation(turn))
         waypoints.append(q[idx].copy())
     return s, np.array(waypoints)
 

@@ -50,6 +50,16 @@ class ArmIk:
             ),
         ]
         self._dofs = {side: joint_dof_indices(model, side) for side in ARMS}
+        # The tasks, made once (a PostureTask's constructor scans the model's joints: ~0.2 ms a solve);
+        # each solve sets their targets.
+        self._tcp = {side: mink.FrameTask(f"{side}/tcp", "site", position_cost=1.0, orientation_cost=0.5)
+                     for side in ARMS}
+        self._posture = mink.PostureTask(model, cost=1e-3)
+        self._freeze = {}
+        for side in ARMS:
+            frozen = [d for other, dofs in self._dofs.items() if other != side for d in dofs]
+            frozen += [d for d in range(model.nv) if d not in self._dofs[side] and d not in frozen]
+            self._freeze[side] = [mink.DofFreezingTask(model, dof_indices=frozen)]
 
     def solve(
         self, q: NDArray[np.float64], side: str, xyz: Sequence[float], rpy: Sequence[float]
@@ -59,19 +69,14 @@ class ArmIk:
         Raises:
             UnreachablePose: the residual stays above 0.1 mm or 0.1° after the iterations.
         """
-        model = self.model
         cfg = self.configuration
         cfg.update(q.copy())
         target = mink.SE3.from_rotation_and_translation(
             mink.SO3.from_matrix(rotation_from_rpy(*rpy)), np.asarray(xyz, dtype=float)
         )
-        tcp = mink.FrameTask(f"{side}/tcp", "site", position_cost=1.0, orientation_cost=0.5)
+        tcp, posture, constraints = self._tcp[side], self._posture, self._freeze[side]
         tcp.set_target(target)
-        posture = mink.PostureTask(model, cost=1e-3)
         posture.set_target(q.copy())
-        frozen = [d for other, dofs in self._dofs.items() if other != side for d in dofs]
-        frozen += [d for d in range(model.nv) if d not in self._dofs[side] and d not in frozen]
-        constraints = [mink.DofFreezingTask(model, dof_indices=frozen)]
         for _ in range(MAX_ITERATIONS):
             try:
                 vel = mink.solve_ik(cfg, [tcp, posture], IK_DT_S, "daqp", damping=1e-3, limits=self._limits,
