@@ -116,8 +116,10 @@ class TrajectoryLogger:
         """Each recorded contact's normal force [N], as ``mj_contactForce``'s first component: an elliptic cone's
         first constraint row; the sum of a pyramid's 2 (dim − 1) edge rows (one row for a frictionless
         contact); 0 for a contact the solver excluded."""
-        offsets = np.cumsum([0] + [len(f) for f in self._efc_force[:-1]])
         adr = np.concatenate(self._efc_address)
+        if not any(len(f) for f in self._efc_force):  # every contact excluded from the solver (in its gap)
+            return np.zeros(len(adr))
+        offsets = np.cumsum([0] + [len(f) for f in self._efc_force[:-1]])
         start = adr + np.repeat(offsets, [len(a) for a in self._efc_address])
         efc = np.concatenate(self._efc_force)
         if self._elliptic:
