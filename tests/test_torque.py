@@ -344,3 +344,15 @@ def test_a_constant_hold_is_asked_once():
     assert calls["right/s0"] == 1 and calls["left/s0"] == 5  # the torque arm's hold: every tick, not at the reset
     right = [model.actuator(f"right/{j}").id for j in denir.ARM_JOINTS]
     np.testing.assert_array_equal(out[right], data.qpos[joint_qpos_indices(model, "right")])
+
+
+def test_consecutive_indices_become_a_slice():
+    """An arm's qpos and dof addresses, consecutive, index by a slice (a view); any other list stays an array
+    that picks the same elements."""
+    from dezniro.control.force import contiguous
+
+    v = np.arange(10.0)
+    assert contiguous([3, 4, 5]) == slice(3, 6)
+    picked = contiguous([1, 3, 4])
+    assert not isinstance(picked, slice)
+    np.testing.assert_array_equal(v[picked], [1.0, 3.0, 4.0])
