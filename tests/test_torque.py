@@ -325,7 +325,7 @@ def test_a_constant_hold_is_asked_once():
     from dezniro.robots import denir
     from dezniro.scenes import table as table_scene
 
-    world = table_scene.build(DenirConfig(arms="torque", right_arm="position"), ObjectsConfig())
+    world = table_scene.build(DenirConfig.one_arm("left", "torque"), ObjectsConfig())
     model = world.spec.compile()
     data = mujoco.MjData(model)
     data.qpos[:] = arm_qpos(model, model.qpos0)

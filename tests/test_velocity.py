@@ -147,8 +147,7 @@ def test_the_arm_only_model_puts_the_hand_where_the_whole_world_does():
     """mink solves on the world with one arm's seven joints only: for the same seven angles (random, within
     the joints' ranges) its TCP pose is the whole world's to 1e-12, and its hand Jacobian over the seven the
     whole world's columns of them."""
-    from dezniro.control.velocity import arm_only_model
-    from dezniro.robots.denir import DenirConfig, joint_dof_indices, joint_qpos_indices
+    from dezniro.robots.denir import DenirConfig, arm_only_model, joint_dof_indices, joint_qpos_indices
     from dezniro.scenes import table
     from dezniro.scenes.objects import ObjectsConfig
 

@@ -159,26 +159,10 @@ class TwistPinv:
         return arm.limit(qd, q)
 
 
-def arm_only_model(spec: mujoco.MjSpec, side: str) -> mujoco.MjModel:
-    """A copy of a world whose only joints are one arm's seven (every other body fixed where its joints' zero
-    puts it) and without actuators: what mink needs to solve for that arm. Its QP then has 7 variables instead
-    of the whole robot's; the arm's hand is where it is in the whole world for the same seven angles (test)."""
-    arm = spec.copy()
-    keep = {f"{side}/{j}" for j in ARM_JOINTS}
-    for joint in list(arm.joints):
-        if joint.name not in keep:
-            arm.delete(joint)
-    for act in list(arm.actuators):
-        arm.delete(act)
-    for key in list(arm.keys):
-        arm.delete(key)
-    return arm.compile()
-
-
 class MinkVelocity:
     """The same frame task solved by mink's differential IK each tick (a QP with the joint and speed limits as
     constraints), the joint velocities sent to this arm's servos. mink works on ``ik_model``, the world with
-    only this arm's joints (``arm_only_model``), set to this arm's angles each tick.
+    only this arm's joints (``robots.denir.arm_only_model``), set to this arm's angles each tick.
 
     ``mink.solve_ik`` is mink's ``build_ik`` and the QP solve, after a check of the configuration's limits
     that with ``safety_break`` off only prints; the controller calls the two itself (``ArmState.limit``

@@ -56,6 +56,14 @@ class DenirConfig:
         own = self.left_arm if side == "left" else self.right_arm
         return own if own is not None else self.arms
 
+    @classmethod
+    def one_arm(cls, side: str, mode: ArmActuation) -> DenirConfig:
+        """The arm on ``side`` on ``mode``'s actuators, the other holding on its position servos (the labs
+        move one arm at a time)."""
+        if side == "left":
+            return cls(arms=mode, right_arm="position")
+        return cls(arms=mode, left_arm="position")
+
 
 def attach(world: mujoco.MjSpec, frame: str, config: DenirConfig) -> dict[str, tuple[str, ...]]:
     """Add DE NIRO to ``world`` at its frame ``frame``; returns the actuator groups."""
@@ -173,3 +181,19 @@ def arm_qpos(model: mujoco.MjModel, qpos: NDArray[np.float64], pose: str = "home
                 value = tucked(side)[k]
             out[model.jnt_qposadr[model.joint(f"{side}/{name}").id]] = value
     return out
+
+
+def arm_only_model(spec: mujoco.MjSpec, side: str) -> mujoco.MjModel:
+    """A copy of a world whose only joints are one arm's seven (every other body fixed where its joints' zero
+    puts it) and without actuators: what mink needs to solve for that arm. Its QP then has 7 variables instead
+    of the whole robot's; the arm's hand is where it is in the whole world for the same seven angles (test)."""
+    arm = spec.copy()
+    keep = {f"{side}/{j}" for j in ARM_JOINTS}
+    for joint in list(arm.joints):
+        if joint.name not in keep:
+            arm.delete(joint)
+    for act in list(arm.actuators):
+        arm.delete(act)
+    for key in list(arm.keys):
+        arm.delete(key)
+    return arm.compile()

@@ -128,16 +128,10 @@ class TorqueParams(SimulationParams):
         return ObjectsConfig(bricks=self.bricks, walls=self.walls, sponges=self.sponges)
 
 
-def robot(p: TorqueParams) -> DenirConfig:
-    """DE NIRO with the force arm on its torque motors and the other holding on its position servos (the lab
-    moves one arm at a time; Baxter runs each limb in its own control mode)."""
-    other = "right" if p.force.arm == "left" else "left"
-    return DenirConfig(arms="torque", **{f"{other}_arm": "position"})  # type: ignore[arg-type]
-
-
 def build_world(p: TorqueParams) -> tuple[table.World, mujoco.MjModel]:
-    """The table with DE NIRO (``robot``), the objects, and the file's gravity and sleeping."""
-    world = table.build(robot(p), p.objects())
+    """The table with DE NIRO (the force arm on its torque motors, the other holding on its position servos),
+    the objects, and the file's gravity and sleeping."""
+    world = table.build(DenirConfig.one_arm(p.force.arm, "torque"), p.objects())
     world.spec.option.gravity = [0.0, 0.0, -p.physics.gravity_m_s2]
     if p.physics.sleep:
         world.spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)

@@ -30,14 +30,13 @@ from dezniro.control.velocity import (
     Posture,
     StopAt,
     TwistPinv,
-    arm_only_model,
 )
 from dezniro.errors import ScenarioError
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics import manipulation
 from dezniro.names import compile_spec
-from dezniro.robots.denir import DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
+from dezniro.robots.denir import DenirConfig, arm_only_model, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
 from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, start_pose
@@ -144,9 +143,7 @@ def reference_of(r: ReferenceConfig, p0: np.ndarray, q0: np.ndarray) -> tuple[Po
 def build_world(p: VelocityParams) -> table.World:
     """The table with DE NIRO and the objects, at the velocity scenes' physics step: the controlled arm on its
     velocity servos, the other holding on its position servos (Baxter runs each limb in its own mode)."""
-    other = "right" if p.arm == "left" else "left"
-    robot = DenirConfig(arms="velocity", **{f"{other}_arm": "position"})  # type: ignore[arg-type]
-    world = table.build(robot, ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+    world = table.build(DenirConfig.one_arm(p.arm, "velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
     world.spec.option.timestep = VELOCITY_TIMESTEP_S
     world.spec.option.integrator = VELOCITY_INTEGRATOR
     return world
