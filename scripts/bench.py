@@ -1,8 +1,8 @@
 """Benchmarks for `make bench`: ratios measured within one run, so a noisy shared machine cancels out.
 
 1. Step loop overhead: our run loop over the episode (controller + trajectory logger) against raw ``mj_step``
-   replaying the same controls on the same model from the same state, and against the previous loop (the
-   first platform's ``loop.run``, kept here verbatim as the reference), interleaved, medians reported.
+   replaying the same controls on the same model from the same state, interleaved, medians reported. The
+   benchmark writes no control tick of its own: it calls the episode's (``Episode.apply``/``integrate``).
 2. Sim time over wall time of every scenario that simulates, headless, through the same task interface.
 3. The dm_env environment's cost per step against the plain episode on the same scenario, scripted
    controller, same work (the episode's measurement at its end included in both).
@@ -41,7 +41,6 @@ from dezniro.plan.grid import load_map as load_occupancy
 from dezniro.runner import execute
 from dezniro.scenario import scenario_files
 from dezniro.sim import loop
-from dezniro.sim.episode import HEALTH_CHECK_TICKS, check_health, solve_observers
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks import load, simulated, task_of
 from dezniro.tasks.base import HEADLESS, RunContext, Setup, simulate
@@ -52,33 +51,6 @@ REPEATS = 7
 ALL_CORES = RunContext(out_dir=None, video=False, jobs=0)  # headless, a sweep's rows on every core (the CLI's default)
 
 
-def previous_loop(model: mujoco.MjModel, data: mujoco.MjData, controller: Any, observers: Sequence[Any],
-                  n_ticks: int, n_sub: int) -> None:
-    """The first platform's step loop (``loop.run`` before the episode existed), as the speed reference. The
-    observers' ``solved`` (what the logger reads after the solve, which its replay after the run used to
-    compute) is called where the episode calls it, so both loops do the same observer work."""
-    ctrl = data.ctrl
-    step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-    rest = n_sub - 1
-    solved_all = solve_observers(observers)
-    for chunk in range(0, n_ticks, HEALTH_CHECK_TICKS):
-        for _ in range(min(HEALTH_CHECK_TICKS, n_ticks - chunk)):
-            step1(model, data)
-            ctrl[:] = controller(data)
-            for obs in observers:
-                obs(data)
-            step2(model, data)
-            for solved in solved_all:
-                solved(data)
-            if rest:
-                step(model, data, rest)
-        check_health(data)
-    step1(model, data)
-    check_health(data)
-    for obs in observers:
-        obs(data)
-
-
 def _fresh(name: str) -> tuple[Any, Setup]:
     sc = load(name)
     task = simulated(sc)
@@ -87,14 +59,14 @@ def _fresh(name: str) -> tuple[Any, Setup]:
 
 
 def bench_step_loop(name: str) -> dict[str, float]:
-    """Per-tick cost of our loop, of the previous loop, and of bare mj_step replaying the same controls.
+    """Per-tick cost of our loop against bare mj_step replaying the same controls.
 
-    The raw loop replays the controls our run logged, from the same start state, so all three integrate the
-    very same trajectory (the same contacts, the same solver work); the final states are checked equal.
+    The raw loop replays the controls our run logged, from the same start state, so both integrate the very
+    same trajectory (the same contacts, the same solver work); the final states are checked equal.
     """
     sc, setup = _fresh(name)
     n_ticks = setup.episode.n_ticks
-    ours, prev, raw = [], [], []
+    ours, raw = [], []
     for _ in range(REPEATS if n_ticks > 5000 else 3):
         sc, setup = _fresh(name)
         t0 = time.perf_counter()
@@ -102,15 +74,6 @@ def bench_step_loop(name: str) -> dict[str, float]:
         ours.append((time.perf_counter() - t0) / n_ticks)
         final = setup.episode.data.qpos.copy()
         controls = list(setup.logger.field("ctrl")[:n_ticks].copy())
-
-        sc, setup = _fresh(name)
-        ep = setup.episode
-        t0 = time.perf_counter()  # the same work as loop.run: initial state, resets, ticks, final observation
-        ep.reset(sc.seed)
-        setup.controller.reset(ep.model, ep.data)
-        previous_loop(ep.model, ep.data, setup.controller, ep.observers, n_ticks, ep.substeps)
-        prev.append((time.perf_counter() - t0) / n_ticks)
-        assert np.array_equal(ep.data.qpos, final), "the previous loop must integrate the same trajectory"
 
         sc, setup = _fresh(name)
         ep = setup.episode
@@ -123,11 +86,9 @@ def bench_step_loop(name: str) -> dict[str, float]:
             step(m, d, n_sub)
         raw.append((time.perf_counter() - t0) / n_ticks)
         assert np.array_equal(d.qpos, final), "the raw replay must integrate the same trajectory"
-    o, p, r = statistics.median(ours), statistics.median(prev), statistics.median(raw)
-    return {"ours_us_per_tick": o * 1e6, "previous_loop_us_per_tick": p * 1e6, "raw_mj_step_us_per_tick": r * 1e6,
-            "ratio_vs_mj_step": statistics.median([a / b for a, b in zip(ours, raw)]),
-            "previous_ratio_vs_mj_step": statistics.median([a / b for a, b in zip(prev, raw)]),
-            "ratio_vs_previous_loop": statistics.median([a / b for a, b in zip(ours, prev)])}
+    o, r = statistics.median(ours), statistics.median(raw)
+    return {"ours_us_per_tick": o * 1e6, "raw_mj_step_us_per_tick": r * 1e6,
+            "ratio_vs_mj_step": statistics.median([a / b for a, b in zip(ours, raw)])}
 
 
 def bench_env(name: str) -> dict[str, float]:
@@ -161,17 +122,17 @@ def bench_controller_cost(name: str) -> dict[str, float]:
     arm = controller.controllers[f"{sc.params.arm}_arm"]  # type: ignore[attr-defined]
     calls, steps = [], []
     m, d = ep.model, ep.data
+    scratch = mujoco.MjData(m)
     for _ in range(ep.n_ticks):
         t0 = time.perf_counter()
         arm(d)
         calls.append(time.perf_counter() - t0)
         ep.apply(controller(d))
+        mujoco.mj_copyData(scratch, m, d)
         t0 = time.perf_counter()
-        mujoco.mj_step(m, d)  # one physics step of the tick's five, timed alone
+        mujoco.mj_step(m, scratch)  # one physics step from the tick's state, timed alone on a copy
         steps.append(time.perf_counter() - t0)
-        if ep.substeps > 2:
-            mujoco.mj_step(m, d, ep.substeps - 2)
-        mujoco.mj_step1(m, d)
+        ep.integrate()
     c, p = statistics.median(calls), statistics.median(steps)
     return {"controller_us_per_tick": c * 1e6, "physics_step_us": p * 1e6, "ratio": c / p}
 
@@ -534,9 +495,6 @@ def main() -> int:
     for label, r in (("arm-pid", s), ("brick-pass", s2)):
         print(f"| step loop, {label} headless (µs/tick) | {r['ours_us_per_tick']:.2f} | raw mj_step "
               f"{r['raw_mj_step_us_per_tick']:.2f} | {r['ratio_vs_mj_step']:.2f}x | |")
-        print(f"| step loop, {label}, against the previous loop (µs/tick) | {r['ours_us_per_tick']:.2f} | previous "
-              f"{r['previous_loop_us_per_tick']:.2f} ({r['previous_ratio_vs_mj_step']:.2f}x raw) | "
-              f"{r['ratio_vs_previous_loop']:.3f}x | ≤ 1.05x |")
     rows = (("pinv", "twist + J+ + null space, velocity-elbow-avoid"), ("pinv_circle", "twist + J+, velocity-circle"),
             ("mink", "mink QP, velocity-circle-mink"))
     for label, what in rows:

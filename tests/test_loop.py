@@ -119,7 +119,7 @@ def test_stepping_from_outside_equals_the_run_loop(arm_model):
     steps = 0
     while not ep2.done:
         ep2.apply(sine(ep2.data))  # the two halves of step, as dm_control's Physics calls them
-        ep2.advance()
+        ep2.integrate()
         steps += 1
     ep2.finish()
     assert steps == 50 and ep2.data.qpos.tobytes() + ep2.data.qvel.tobytes() == expected

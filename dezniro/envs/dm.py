@@ -3,10 +3,12 @@
 ``control.Environment`` owns a ``Physics`` made from our compiled model (``Physics.from_model``), and our
 ``EpisodeTask`` adapts the scenario's episode to dm_control's ``control.Task``:
 
-- ``initialize_episode``: the episode's ``reset(seed)`` on the Physics' data (the scenario's initial state);
+- ``initialize_episode``: the scenario's episode over the Physics' data (``Episode.on``), ``reset(seed)``
+  (the scenario's initial state);
 - ``before_step``: the episode's ``apply(action)``: due world changes, ``ctrl = action``, the observers;
 - the Physics steps as the episode integrates (``Episode.integrate``: ``mj_step2``, the observers'
-  ``solved``, ``mj_step`` for the remaining substeps, ``mj_step1``), the very sequence of ``Episode.step``,
+  ``solved``, ``mj_step`` for the remaining substeps, ``mj_step1``, the tick counted and the state checked),
+  the very sequence of ``Episode.step`` (the environment writes no state itself),
   so a scripted controller driven through the environment gives the trajectory of ``run-scenario`` to the
   bit (a test checks it);
 - action spec: every actuator, in id order, within its control range, named ``<group>/<actuator>``;
@@ -35,7 +37,7 @@ from dm_env import specs
 
 from dezniro.errors import ScenarioError
 from dezniro.scenario import Scenario
-from dezniro.sim.episode import Episode, check_health
+from dezniro.sim.episode import Episode
 from dezniro.tasks import load as load_scenario
 from dezniro.tasks import simulated
 from dezniro.tasks.base import Metrics, Setup, SimulatedTask
@@ -71,6 +73,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         self.setup = setup
         self.seed = seed
         self.metrics: Metrics | None = None
+        self.episode = setup.episode  # replaced at each reset by the episode over the Physics' data
         model = setup.episode.model
         self._groups = setup.episode.groups
         self._act_ids = {g: [model.actuator(a).id for a in acts] for g, acts in self._groups.items()}
@@ -90,11 +93,9 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
 
     def initialize_episode(self, physics: Physics) -> None:
         self.metrics = None
-        episode = self.setup.episode
-        episode.data = physics.data.ptr
+        episode = self.setup.episode.on(physics.data.ptr)
         episode.reset(self.seed)
-        physics.episode = episode
-        self._steps, self._n = 0, episode.n_ticks
+        physics.episode = self.episode = episode
         data = episode.data
         qpos, qvel, xpos = data.qpos, data.qvel, data.site_xpos
         self._obs_plan: list[tuple[str, np.ndarray, Any]] = [(f"{g}/qpos", qpos, self._qadr[g]) for g in self._groups]
@@ -102,18 +103,13 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         self._obs_plan += [(f"site/{name}", xpos, np.intp(sid)) for name, sid in self._sites]
 
     def before_step(self, action: Any, physics: Physics) -> None:
-        self.setup.episode.apply(action)
+        self.episode.apply(action)
 
     def after_step(self, physics: Physics) -> None:
-        self._steps += 1
-        if self._steps >= self._n:
-            episode = self.setup.episode
-            episode.tick = self._steps
-            episode.finish()
+        if self.episode.done:
+            self.episode.finish()
             arrays = self.setup.logger.arrays()
             self.metrics = self.task.measure(self.scenario, self.setup, arrays)
-        elif not self._steps % 50:
-            check_health(self.setup.episode.data)
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         return self._action_spec
@@ -128,7 +124,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
         return 1.0 if not any(failures) else 0.0
 
     def get_termination(self, physics: Physics) -> float | None:
-        return 1.0 if self._steps >= self._n else None
+        return 1.0 if self.episode.done else None
 
     def observation_spec(self, physics: Physics) -> collections.OrderedDict[str, specs.Array]:
         return collections.OrderedDict(
@@ -156,8 +152,8 @@ def play_scripted(env: control.Environment) -> tuple[dm_env.TimeStep, int]:
     returns the last TimeStep and the number of steps."""
     task: EpisodeTask = env.task
     ts = env.reset()
-    controller, data = task.setup.controller, task.setup.episode.data
-    controller.reset(task.setup.episode.model, data)
+    controller, data = task.setup.controller, task.episode.data
+    controller.reset(task.episode.model, data)
     steps = 0
     while not ts.last():
         ts = env.step(controller(data))

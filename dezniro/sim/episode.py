@@ -10,15 +10,17 @@ The episode owns time. Per control tick, in this order::
                         the observers' ``solved`` (the contacts and constraint forces of the state at t),
                         mj_step for the remaining substeps, mj_step1 for the next tick
 
-``run_ticks(controller, k)`` runs k such ticks, each commanded by the controller; ``step(command)`` is one of
-them. ``apply`` and ``advance`` are a tick's two halves, for dm_control's Physics, which integrates itself.
+``step(command)`` is one tick; ``run_ticks(controller, k)`` runs k of them, each commanded by the controller.
+``apply`` and ``integrate`` are a tick's two halves, for dm_control's Physics, which integrates itself: there
+is no other implementation of a tick (the run loop, the dm_env environment and the benchmark all call these).
 
 This is MuJoCo's own ``mj_step`` split in two (valid for the Euler and implicit integrators, not RK4), the
 same sequence as dm_control's ``Physics.step`` with ``legacy_step``: so a dm_env environment stepping this
 episode integrates the very same trajectory. The physics timestep comes from the model; the control period
 must be an integer multiple of it (it may equal it, as torque control needs).
 
-Nothing outside writes ``data``: ``data`` is exposed for reading (controllers, policies, viewers).
+Nothing outside writes ``data``: ``data`` is exposed for reading (controllers, policies, viewers). Whoever owns
+other data for the same model (a dm_control Physics) gets the same episode over it with ``on(data)``.
 """
 
 from __future__ import annotations
@@ -128,6 +130,7 @@ class Episode:
             raise ScenarioError("the step loop splits mj_step into mj_step1/mj_step2, which RK4 does not allow")
         self.model = model
         self.data = data
+        self.duration_s = duration_s
         self.control_dt_s = control_dt_s
         self.substeps = substeps(model, control_dt_s)
         self.n_ticks = round(duration_s / control_dt_s)
@@ -135,10 +138,19 @@ class Episode:
         self.changes = sorted(changes, key=lambda c: c.time_s)
         self.groups = dict(groups) if groups is not None else {"all": tuple(_actuator_names(model))}
         self._initial_state = initial_state
-        self._tick = 0
+        self.tick = 0  # control ticks run since the reset
         self._pending: list[WorldChange] = []
+        self._next_change_s = math.inf
         self.seed = 0
-        self._bind()
+        self._ctrl = data.ctrl
+        self._observers: tuple[Observer, ...] = ()
+        self._solved: tuple[Callable[[mujoco.MjData], None], ...] = ()
+
+    def on(self, data: mujoco.MjData) -> Episode:
+        """The same episode (model, duration, initial state, observers, world changes, groups) over ``data``:
+        for an owner of its own data, such as a dm_control Physics."""
+        return Episode(self.model, data, self.duration_s, self.control_dt_s, self._initial_state, self.observers,
+                       self.changes, self.groups)
 
     @property
     def done(self) -> bool:
@@ -152,13 +164,15 @@ class Episode:
         if self._initial_state is not None:
             self._initial_state(model, data, seed)
         self.seed = seed
-        self._tick = 0
+        self.tick = 0
         self._pending = list(self.changes)
         self._next_change_s = self._pending[0].time_s if self._pending else math.inf
         mujoco.mj_step1(model, data)
-        for obs in self.observers:
+        # The observers are fixed from the reset to the end of the episode (a viewer joins before it).
+        self._observers = tuple(self.observers)
+        self._solved = solve_observers(self._observers)
+        for obs in self._observers:
             obs.reset(model, data, self.n_ticks + 1)
-        self._bind()
 
     def apply(self, command: Sequence[float] | np.ndarray) -> None:
         """The first half of a tick: due world changes, the command into ``ctrl``, the observers."""
@@ -169,80 +183,34 @@ class Episode:
         for obs in self._observers:
             obs(data)
 
-    def advance(self) -> None:
-        """The second half of a tick: integrate one control period, then bring derived quantities up to date."""
-        self.integrate(self.substeps)
-        self.tick += 1
-        if not self.tick % HEALTH_CHECK_TICKS:
-            check_health(self.data)
-
-    def integrate(self, nstep: int) -> None:
-        """``nstep`` physics steps from an applied command: ``mj_step2``, the observers' ``solved``, ``mj_step``
-        for the rest, ``mj_step1`` (a dm_control Physics' step is this)."""
+    def integrate(self, nstep: int | None = None) -> None:
+        """The second half of a tick: ``nstep`` physics steps from the applied command (the control period's
+        substeps unless told): ``mj_step2``, the observers' ``solved``, ``mj_step`` for the rest, ``mj_step1``
+        for the next tick; the tick is counted and, every ``HEALTH_CHECK_TICKS``, the state checked. (A
+        dm_control Physics' step is this call, with its ``n_sub_steps``.)"""
         model, data = self.model, self.data
         mujoco.mj_step2(model, data)
         for solved in self._solved:
             solved(data)
-        if nstep > 1:
-            mujoco.mj_step(model, data, nstep - 1)
+        rest = (self.substeps if nstep is None else nstep) - 1
+        if rest > 0:
+            mujoco.mj_step(model, data, rest)
         mujoco.mj_step1(model, data)
+        self.tick += 1
+        if not self.tick % HEALTH_CHECK_TICKS:
+            check_health(data)
 
     def step(self, command: Sequence[float] | np.ndarray) -> None:
         """One control tick with ``command`` (for whoever steps the episode from outside: a policy, a viewer)."""
-        self.run_ticks(lambda data: command, 1)
+        self.apply(command)
+        self.integrate()
 
     def run_ticks(self, decide: Callable[[mujoco.MjData], Sequence[float] | np.ndarray], ticks: int) -> None:
-        """``ticks`` control ticks, each commanded by ``decide(data)`` (a controller). The constructor and
-        ``reset`` replace this method with the same work bound to the episode's model and data (``_bind``): it
-        is the hot path, where attribute lookups and one Python call per tick cost as much as the arm's PID."""
-
-    def _bind(self) -> None:
-        model, data, ctrl = self.model, self.data, self.data.ctrl
-        observers = tuple(self.observers)
-        solved_all = solve_observers(observers)
-        self._ctrl, self._observers, self._solved = ctrl, observers, solved_all
-        step1, step2, mj_step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-        rest = self.substeps - 1
-        episode = self
-        tick = self._tick
-        has_changes = bool(self._pending)
-
-        def run_ticks(decide: Callable[[mujoco.MjData], Sequence[float] | np.ndarray], ticks: int) -> None:
-            nonlocal tick
-            for _ in range(ticks):
-                if has_changes and episode._pending and data.time + 1e-9 >= episode._next_change_s:
-                    episode._apply_changes()
-                ctrl[:] = decide(data)
-                for obs in observers:
-                    obs(data)
-                step2(model, data)
-                for solved in solved_all:
-                    solved(data)
-                if rest:
-                    mj_step(model, data, rest)
-                step1(model, data)
-            before, tick = tick, tick + ticks
-            if before // HEALTH_CHECK_TICKS != tick // HEALTH_CHECK_TICKS:
-                check_health(data)
-
-        def ticks_run() -> int:
-            return tick
-
-        def set_ticks(value: int) -> None:
-            nonlocal tick
-            tick = value
-
-        self.run_ticks = run_ticks  # type: ignore[method-assign]
-        self._ticks, self._set_ticks = ticks_run, set_ticks
-
-    @property
-    def tick(self) -> int:
-        """Control ticks run since the reset."""
-        return self._ticks()
-
-    @tick.setter
-    def tick(self, value: int) -> None:
-        self._set_ticks(value)
+        """``ticks`` control ticks, each commanded by ``decide(data)`` (a controller): ``step`` of its command."""
+        data = self.data
+        for _ in range(ticks):
+            self.apply(decide(data))
+            self.integrate()
 
     def finish(self) -> None:
         """After the last tick: check the state and show it to the observers, the last command still applied."""
