@@ -4,7 +4,7 @@ from dezniro import gl as _gl
 
 _gl.configure()  # must run before anything imports mujoco
 
-from dezniro.errors import DezniroError  # noqa: E402
+from dezniro.errors import DezniroError, InputError, RunFailure  # noqa: E402
 
-__all__ = ["DezniroError"]
+__all__ = ["DezniroError", "InputError", "RunFailure"]
 __version__ = "0.1.0"

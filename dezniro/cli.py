@@ -250,14 +250,10 @@ def _main(argv: Sequence[str] | None) -> int:
             out.release()
             if live is not None:
                 live.close()
-    except runner.RunFault as err:
+    except DezniroError as err:  # bad input (2) or a run that failed before it had results (1): one line
         progress.done()
         print(f"run-scenario: error: {err}", file=sys.stderr)
-        return runner.EXIT_TASK_FAILED
-    except DezniroError as err:
-        progress.done()
-        print(f"run-scenario: error: {err}", file=sys.stderr)
-        return runner.EXIT_BAD_INPUT
+        return err.exit_code
     progress.done()
     m = report.metrics
     if args.json:
@@ -301,7 +297,7 @@ def replay_folder(prog: str, args: argparse.Namespace) -> int:
                              args.rate)
     except DezniroError as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     print(f"replay: {log.n} logged states, {log.time[-1] - log.time[0]:.2f} s at {args.rate:g}x real time; "
           "pause and scrub in the viewer", flush=True)
     try:

@@ -24,16 +24,17 @@ import numpy as np
 
 from dezniro import __version__
 from dezniro.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_RUN_FAILED,
     ControllerFailed,
-    DezniroError,
     ModelError,
     OutputError,
+    RunFault,
     ScenarioError,
     SimulationDiverged,
-    UnreachableError,
+    UnreachablePose,
 )
 from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
-from dezniro.kinematics.ik import UnreachablePose
 from dezniro.names import resolve
 from dezniro.report import write_index, write_report
 from dezniro.report.page import SCENARIO_COPY
@@ -43,9 +44,10 @@ from dezniro.tasks import task_of
 from dezniro.tasks.base import Metrics, RunContext, TaskResult
 
 EXIT_SUCCESS = 0
-EXIT_TASK_FAILED = 1
-EXIT_BAD_INPUT = 2
+EXIT_TASK_FAILED = EXIT_RUN_FAILED  # a run whose criteria do not hold, or that failed (dezniro.errors.RunFailure)
 EXIT_INTERRUPTED = 130
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_SUCCESS", "EXIT_TASK_FAILED", "Report", "RunFault", "execute",
+           "judge", "preflight", "prepare_out_dir"]
 
 
 @dataclass(frozen=True)
@@ -169,7 +171,7 @@ def preflight(scenario: Scenario, video: bool) -> None:
         return
     try:
         setup = setup_fn(scenario)
-    except (UnreachableError, UnreachablePose):
+    except UnreachablePose:
         return  # a pose the arm cannot reach is a result of the run (it reports the residuals), not bad input
     camera = getattr(getattr(scenario.params, "video", None), "camera", None)
     if camera is not None:
@@ -274,11 +276,6 @@ def execute(
 
 
 INTERRUPTED = "interrupted by the user (Ctrl-C or SIGTERM)"
-
-
-class RunFault(DezniroError):
-    """The run could not write its outputs (a full disk, a folder deleted, the video encoder gone): exit 1,
-    and nothing of the run is left in its folder."""
 
 
 def first_line(err: BaseException) -> str:

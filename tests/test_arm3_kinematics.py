@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dezniro.errors import UnreachableError
+from dezniro.errors import UnreachablePose
 from dezniro.kinematics.arm3 import Arm3
 from dezniro.kinematics.dh import DHRow, dh_matrix, forward_kinematics
 
@@ -109,7 +109,7 @@ def test_ik_on_the_shell_returns_each_solution_once():
 
 @pytest.mark.parametrize("target", [[2.01, 0, 1], [0, 0, 3.5], [3, 3, 3]])
 def test_unreachable_target_raises_naming_target_and_radii(target):
-    with pytest.raises(UnreachableError) as info:
+    with pytest.raises(UnreachablePose) as info:
         ARM.ik(target)
     message = str(info.value)
     assert f"{target[0]:g}" in message and "r_min = 0 m" in message and "r_max = 2 m" in message

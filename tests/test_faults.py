@@ -335,7 +335,7 @@ def test_sigterm_mid_run_is_handled_as_ctrl_c(tmp_path):
 def test_mink_without_a_solution_is_an_unreachable_pose(monkeypatch):
     import mink
 
-    from dezniro.kinematics.ik import UnreachablePose
+    from dezniro.errors import UnreachablePose
 
     def infeasible(*args, **kwargs):
         raise mink.NoSolutionFound("daqp")

@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from dezniro.errors import DezniroError, ModelError, ScenarioError, UnreachableError
+from dezniro.errors import DezniroError, ModelError, ScenarioError, UnreachablePose
 from dezniro.paths import SCENARIOS_DIR
 from dezniro.scenario import scenario_files
 from dezniro.tasks import load
@@ -99,7 +99,7 @@ def test_control_period_not_a_multiple_of_the_timestep(tmp_path):
 
 def test_unreachable_target_names_target_and_radii(tmp_path):
     text = replace(r"^xyz_m = .*$", "xyz_m = [[2.0, 0.0, 1.0], [0.0, 0.0, 3.5]]")
-    expect_error(write(tmp_path, text), "targets.xyz_m[1]", "[0, 0, 3.5]", "r_max = 2 m", kind=UnreachableError)
+    expect_error(write(tmp_path, text), "targets.xyz_m[1]", "[0, 0, 3.5]", "r_max = 2 m", kind=UnreachablePose)
 
 
 def test_unknown_metric_in_success(tmp_path):
@@ -125,8 +125,24 @@ def test_set_overrides_are_validated_like_the_file():
     expect_error("arm-pid", "key 'success.7'", "index below", overrides=["success.7.max=1"])
 
 
-def test_errors_are_dezniro_errors():
-    assert issubclass(ScenarioError, DezniroError) and issubclass(UnreachableError, DezniroError)
+def test_every_error_is_bad_input_or_a_failed_run():
+    """Two families by outcome: bad input exits 2, a run that failed exits 1; no error is in both or neither,
+    wherever in the package it is defined."""
+    import importlib
+    import pkgutil
+
+    import dezniro
+    from dezniro.errors import InputError, RunFailure
+
+    found = set()
+    for info in pkgutil.walk_packages(dezniro.__path__, "dezniro."):
+        module = importlib.import_module(info.name)
+        found |= {c for c in vars(module).values() if isinstance(c, type) and issubclass(c, DezniroError)}
+    found -= {DezniroError, InputError, RunFailure}
+    assert {"ScenarioError", "UnreachablePose", "SimulationDiverged", "RunFault"} <= {c.__name__ for c in found}
+    for cls in found:
+        assert issubclass(cls, InputError) != issubclass(cls, RunFailure), cls
+        assert cls.exit_code == (2 if issubclass(cls, InputError) else 1), cls
 
 
 def test_simulating_task_needs_duration(tmp_path):

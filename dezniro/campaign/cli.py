@@ -13,13 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from dezniro.cli import OneLineParser, guarded, load_simulation
-from dezniro.errors import DezniroError
+from dezniro.errors import DezniroError, InputError
 
 
 def check_jobs(jobs: int | None) -> None:
     """``--jobs``: 1 or more, or left out for every CPU (the backends take 0 for that)."""
     if jobs is not None and jobs < 1:
-        raise DezniroError(f"--jobs {jobs}: expected 1 or more (leave it out for every CPU)")
+        raise InputError(f"--jobs {jobs}: expected 1 or more (leave it out for every CPU)")
 
 
 def sweep_parser() -> argparse.ArgumentParser:
@@ -67,14 +67,14 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
     try:
         check_jobs(args.jobs)
         if args.resume and args.out is None:
-            raise DezniroError("--resume needs --out: the folder of the sweep to go on with")
+            raise InputError("--resume needs --out: the folder of the sweep to go on with")
         if args.resume and not (args.out / "sweep.json").is_file():
-            raise DezniroError(f"--resume: {args.out} holds no sweep (no sweep.json)")
+            raise InputError(f"--resume: {args.out} holds no sweep (no sweep.json)")
         plan = make_plan(args.scenario, args.grid, args.seeds, args.set, args.metric)
         backend = make_backend(args.backend, args.jobs or 0, args.address)
     except DezniroError as err:
         print(f"run-sweep: error: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     except KeyboardInterrupt:
         print("run-sweep: interrupted before the sweep started", file=sys.stderr)
         return 130
@@ -89,7 +89,7 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
             out.release()
     except DezniroError as err:
         print(f"run-sweep: error: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     finally:
         backend.close()
     if args.resume:
@@ -146,7 +146,7 @@ def _tune_main(argv: Sequence[str] | None) -> int:
         backend = make_backend(args.backend, args.jobs or 0, args.address)
     except DezniroError as err:
         print(f"run-tune: error: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     try:
         out = runner.prepare_out_dir(args.out, False, f"{spec.name}-tune")
         try:
@@ -155,7 +155,7 @@ def _tune_main(argv: Sequence[str] | None) -> int:
             out.release()
     except DezniroError as err:
         print(f"run-tune: error: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     except KeyboardInterrupt:
         print("run-tune: interrupted; nothing kept but what was written", file=sys.stderr)
         return 130

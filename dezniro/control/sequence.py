@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from dezniro.kinematics.euler import rotation_from_rpy, rpy_from_rotation
-from dezniro.kinematics.ik import ArmIk, UnreachablePose
+from dezniro.errors import UnreachablePose
+from dezniro.kinematics.ik import ArmIk
 from dezniro.robots.denir import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
 
 Vec3 = tuple[float, float, float]

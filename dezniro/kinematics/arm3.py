@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.errors import UnreachableError
+from dezniro.errors import UnreachablePose
 from dezniro.kinematics.dh import DHRow, forward_kinematics
 
 L0_M = 1.0  # base column height, from the lab sheet
@@ -92,12 +92,12 @@ class Arm3:
         set to ``q0_on_axis``.
 
         Raises:
-            UnreachableError: the target lies outside the workspace shell.
+            UnreachablePose: the target lies outside the workspace shell.
         """
         x, y, z = (float(v) for v in xyz)
         if not self.in_workspace((x, y, z)):
             r = float(np.linalg.norm(np.array([x, y, z]) - self.shoulder))
-            raise UnreachableError(
+            raise UnreachablePose(
                 f"target [{x:g}, {y:g}, {z:g}] m is {r:.4f} m from the shoulder (0, 0, {self.l0:g}); "
                 f"the workspace is the shell r_min = {self.r_min:g} m to r_max = {self.r_max:g} m"
             )

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.errors import DezniroError
+from dezniro.errors import UnreachablePose
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.names import subtree_geoms
 from dezniro.robots.denir import ARMS, joint_dof_indices
@@ -25,10 +25,6 @@ POSITION_TOLERANCE_M = 1e-4  # 0.1 mm: the servos, not the solver, should set th
 ORIENTATION_TOLERANCE_RAD = math.radians(0.1)
 MAX_ITERATIONS = 600
 IK_DT_S = 0.05  # mink's integration step per iteration (a solver step, not simulated time)
-
-
-class UnreachablePose(DezniroError):
-    """The arm cannot reach the pose; the message gives the position and orientation residual."""
 
 
 class ArmIk:

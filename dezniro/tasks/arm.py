@@ -18,7 +18,7 @@ from dezniro import plots
 from dezniro.control.joint_trajectory import Feedforward, JointTrajectoryController
 from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP, PidGains
 from dezniro.control.trajectory import Segment, piecewise_reference
-from dezniro.errors import ModelError, ScenarioError, UnreachableError
+from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.arm3 import Arm3
 from dezniro.metrics.step_response import measure as measure_step
 from dezniro.names import resolve
@@ -185,8 +185,8 @@ class ArmTargetsTask:
         for i, xyz in enumerate(p.targets.xyz_m):
             try:
                 ARM.ik(xyz)
-            except UnreachableError as err:
-                raise UnreachableError(f"{src}: key 'targets.xyz_m[{i}]': {err}") from err
+            except UnreachablePose as err:
+                raise UnreachablePose(f"{src}: key 'targets.xyz_m[{i}]': {err}") from err
         need = schedule_s(p.targets)
         if p.duration_s + 1e-9 < need:
             raise ScenarioError(

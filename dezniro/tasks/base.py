@@ -15,8 +15,7 @@ from typing import Any, ClassVar, Generic, Protocol, TypeVar
 import mujoco
 from numpy.typing import NDArray
 
-from dezniro.errors import ModelError, ScenarioError
-from dezniro.kinematics.ik import UnreachablePose
+from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.names import compile_spec
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode, Observer, substeps

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from dezniro import plots
 from dezniro.control.groups import GroupedController
 from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
-from dezniro.errors import DezniroError
+from dezniro.errors import InputError
 from dezniro.metrics import driving
 from dezniro.names import resolve, subtree_geoms
 from dezniro.plan.grid import OccupancyMap
@@ -77,7 +77,7 @@ class DriveParams(PlanParams, SimulationParams):
     drive: DriveConfig = DriveConfig()
 
 
-class NoPath(DezniroError):
+class NoPath(InputError):
     """The planner found no path, so there is nothing to drive."""
 
 

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from dezniro import plots
 from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP
-from dezniro.errors import ScenarioError, SimulationDiverged, UnreachableError
+from dezniro.errors import ScenarioError, SimulationDiverged, UnreachablePose
 from dezniro.io import write_text_atomic
 from dezniro.metrics.step_response import (
     ENERGY_GROWTH,
@@ -200,8 +200,8 @@ class GainSweepTask:
                 f"by sweep.slow_settling_s = {p.sweep.slow_settling_s:g} s and then stay), got {p.duration_s:g}")
         try:
             ArmTargetsTask().validate(row_scenario(scenario, scenario.params.sweep.rows[0]))
-        except UnreachableError as err:  # the row's target is the sweep's step: name the sweep's own key
-            raise UnreachableError(str(err).replace("key 'targets.xyz_m[0]'", "key 'sweep.step_xyz_m'")) from None
+        except UnreachablePose as err:  # the row's target is the sweep's step: name the sweep's own key
+            raise UnreachablePose(str(err).replace("key 'targets.xyz_m[0]'", "key 'sweep.step_xyz_m'")) from None
 
     def metric_names(self, scenario: Scenario[GainSweepParams]) -> set[str]:
         rows = scenario.params.sweep.rows

@@ -25,8 +25,8 @@ from dezniro import plots
 from dezniro.control.force import ForceGains, ForcePhase, TorqueArm, TorqueGripper
 from dezniro.control.groups import GroupedController
 from dezniro.control.sequence import FINGER_OPEN_M, StepConfig, plan_sequence
-from dezniro.errors import ModelError, ScenarioError
-from dezniro.kinematics.ik import ArmIk, UnreachablePose
+from dezniro.errors import ModelError, ScenarioError, UnreachablePose
+from dezniro.kinematics.ik import ArmIk
 from dezniro.names import compile_spec, subtree_geoms
 from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_qpos, joint_qpos_indices
 from dezniro.scenario import Scenario

@@ -13,13 +13,13 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.errors import DezniroError
+from dezniro.errors import InputError
 from dezniro.viewer.screen import Screen
 
 FRAME_S = 1.0 / 60.0  # wall time between frames sent to the screen [s]
 
 
-class ReplayError(DezniroError):
+class ReplayError(InputError):
     """A folder that cannot be replayed: no model, no log, or a log that does not fit the model."""
 
 

@@ -25,14 +25,14 @@ from typing import Any, Protocol
 
 import mujoco
 
-from dezniro.errors import DezniroError
+from dezniro.errors import InputError
 from dezniro.viewer import studio
 
 LOOPBACK = "127.0.0.1"
 STARTUP_TIMEOUT_S = 30.0
 
 
-class ViewerError(DezniroError):
+class ViewerError(InputError):
     """The viewer cannot start as asked (an address that is not this machine's, a port in use, no display)."""
 
 

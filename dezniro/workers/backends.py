@@ -22,10 +22,10 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from dezniro.errors import DezniroError
+from dezniro.errors import InputError
 
 
-class BackendError(DezniroError):
+class BackendError(InputError):
     """A backend that cannot start: Ray missing, a cluster that cannot be reached, a bad worker count."""
 
 
