@@ -177,16 +177,12 @@ def test_the_base_rolls_on_its_wheels_and_ramps_its_commands():
     assert np.abs(u.mean(axis=1)).max() == pytest.approx(cruise, rel=1e-6), "it reaches cruise"
 
 
-def test_the_drive_is_converged_in_the_timestep(monkeypatch, tmp_path):
+def test_the_drive_is_converged_in_the_timestep():
     """The arena's step (assets/scenes/arena.xml) against one five times finer: the same time to goal to
     the control tick, the same path to a centimetre."""
     coarse = DriveTask().run(load("drive-prm"), HEADLESS_RUN).metrics
-    text = arena.ARENA_FILE.read_text()
-    step = float(re.search(r'timestep="([0-9.]+)"', text).group(1))
-    fine_file = tmp_path / "arena.xml"
-    fine_file.write_text(text.replace(f'timestep="{step:g}"', f'timestep="{step / 5:g}"'))
-    monkeypatch.setattr(arena, "ARENA_FILE", fine_file)
-    fine = DriveTask().run(load("drive-prm"), HEADLESS_RUN).metrics
+    step = float(re.search(r'timestep="([0-9.]+)"', arena.ARENA_FILE.read_text()).group(1))
+    fine = DriveTask().run(load("drive-prm", [f"physics.timestep_s={step / 5!r}"]), HEADLESS_RUN).metrics
     assert fine["reached_goal"] and coarse["reached_goal"]
     assert abs(fine["time_to_goal_s"] - coarse["time_to_goal_s"]) <= 0.02 + 1e-9
     assert abs(fine["driven_length_m"] - coarse["driven_length_m"]) <= 0.01

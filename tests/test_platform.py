@@ -321,3 +321,27 @@ def test_contacts_recorded_after_the_solve_equal_a_replay_of_each_state(cone):
     assert arrays["contact_tick/brick_table"].tolist() == ticks
     np.testing.assert_array_equal(arrays["contact_pos/brick_table"], np.array(points))
     assert arrays["contact_force/brick_table"][-1] == pytest.approx(0.5 * 9.81, rel=1e-2)
+
+
+@pytest.mark.parametrize("name", ["arm-pid", "drive-prm", "brick-pass", "velocity-circle", "wall-demolish"])
+def test_the_physics_table_overrides_the_scene_and_keeps_the_rest(name):
+    """Every simulating task reads one ``[physics]`` table: a key given replaces the scene's MJCF default in
+    the model that runs, a key left out keeps that default."""
+    from dezniro.tasks import simulated
+
+    sc = load(name)
+    task = simulated(sc)
+    assert task is not None
+    own = task.setup(sc).episode.model.opt
+    dt = sc.params.control_dt_s / 2
+    changed = load(name, [f"physics.timestep_s={dt!r}", "physics.integrator='implicit'", "physics.cone='pyramidal'",
+                          "physics.gravity_m_s2=1.62", "physics.sleep=true", "physics.solver_iterations=7"])
+    opt = task.setup(changed).episode.model.opt
+    assert opt.timestep == dt and opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICIT
+    assert opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and opt.iterations == 7
+    assert opt.gravity.tolist() == [0.0, 0.0, -1.62] and opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+    kept = task.setup(load(name, ["physics.solver_iterations=7"])).episode.model.opt
+    assert (kept.timestep, kept.integrator, kept.cone, kept.gravity.tolist(), kept.enableflags) == (
+        own.timestep, own.integrator, own.cone, own.gravity.tolist(), own.enableflags)
+    with pytest.raises(Exception, match=r"key 'physics.timestep_s'.*s\b"):
+        load(name, ["physics.timestep_s=-0.001"])

@@ -103,22 +103,16 @@ VELOCITY_SCENARIOS = sorted(p.stem for p in SCENARIOS_DIR.glob("velocity-*.toml"
 
 
 @pytest.mark.parametrize("name", VELOCITY_SCENARIOS)
-def test_the_5_ms_discrete_step_gives_the_2_ms_results(name, monkeypatch):
+def test_the_5_ms_discrete_step_gives_the_2_ms_results(name):
     """The velocity scenes step at 5 ms with MuJoCo's discrete integrator: every scenario's verdict and metrics
     are those of the table scene's own 2 ms implicitfast step, to a tenth of a millimetre (5 % for the larger
     errors), a twentieth of a degree, and the same clamped ticks, lifts and contacts. Two measure the servos'
     transients, which the step size does shape: the TCP speed error (its RMS within 0.5 mm/s; measured 0.2)
     and the ticks spent at a joint limit's margin (within 5 %; pick-behind's 407 are 390)."""
-    import dezniro.tasks.velocity as velocity
-
     sc = load(name)
-    fine = None
-    with monkeypatch.context() as patch:
-        patch.setattr(velocity, "VELOCITY_TIMESTEP_S", 0.002)
-        patch.setattr(velocity, "VELOCITY_INTEGRATOR", mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
-        fine = VelocityTask().run(sc, HEADLESS)
+    assert (sc.params.physics.timestep_s, sc.params.physics.integrator) == (0.005, "discrete")
+    fine = VelocityTask().run(load(name, ["physics.timestep_s=0.002", "physics.integrator='implicitfast'"]), HEADLESS)
     coarse = VelocityTask().run(sc, HEADLESS)
-    assert velocity.VELOCITY_TIMESTEP_S == 0.005
     a, b = fine.metrics, coarse.metrics
     assert a.keys() == b.keys()
     compared = 0

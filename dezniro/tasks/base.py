@@ -20,6 +20,7 @@ from dezniro.names import compile_spec
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode, Observer, substeps
 from dezniro.sim.loop import Controller, run
+from dezniro.sim.physics import PhysicsConfig
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import MarkerFn, VideoConfig, VideoRecorder
 
@@ -30,10 +31,12 @@ P = TypeVar("P")
 
 @dataclass(frozen=True, kw_only=True)
 class SimulationParams:
-    """The keys of every task that simulates: how long, how often the controller decides, the video."""
+    """The keys of every task that simulates: how long, how often the controller decides, MuJoCo's options
+    (``[physics]``: each left out keeps the scene's own), the video."""
 
     duration_s: float = field(metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
     control_dt_s: float = field(metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
+    physics: PhysicsConfig = PhysicsConfig()
     video: VideoConfig = VideoConfig()
 
 
@@ -135,7 +138,10 @@ def simulate_and_measure(task: SimulatedTask[P], scenario: Scenario[P], ctx: Run
 
 
 def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: float) -> mujoco.MjModel:
-    """Compile the scenario's model and check its control period against the timestep; errors name the file."""
+    """Apply the scenario's ``[physics]`` to its model's spec, compile it and check its control period against
+    the timestep; errors name the file. Every simulating task compiles its world here."""
+    physics: PhysicsConfig = scenario.params.physics
+    physics.apply(spec)
     try:
         model = compile_spec(spec)
     except ModelError as err:

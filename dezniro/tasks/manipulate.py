@@ -150,7 +150,7 @@ class ManipulateTask:
         """
         p = scenario.params
         world = table.build(p.robot(), p.objects())
-        model = compile_spec(world.spec)
+        model = compile_checked(world.spec, scenario, p.control_dt_s)
         q_arms = arm_qpos(model, model.qpos0)
         scratch = mujoco.MjData(model)
         scratch.qpos[:] = q_arms

@@ -62,22 +62,13 @@ WALL_SETTLE_S = 0.5  # a dry-stacked wall sinks ~2 mm into its soft contacts in 
 
 
 @dataclass(frozen=True)
-class PhysicsConfig:
-    """Gravity, who compensates it, and MuJoCo's sleeping. The lab: ``gravity_m_s2 = 0.01`` and no
-    compensation (τ_g dropped); beyond the lab: full gravity with MuJoCo's bias forces b(q, q̇) added to every
-    torque command. ``sleep``: MuJoCo puts bodies that have come to rest to sleep (skipped by the solver) and
-    wakes them when something awake touches them: a resting wall costs nothing until the brick comes."""
-
-    gravity_m_s2: float = field(default=9.81, metadata={"min": 0.0, "max": 20.0, "unit": "m/s²"})
-    compensate: bool = True
-    sleep: bool = False
-
-
-@dataclass(frozen=True)
 class ForceConfig:
-    """The arm that moves, its force phases (repeated ``cycles`` times) and the force law's gains."""
+    """The arm that moves, its force phases (repeated ``cycles`` times), the force law's gains, and whether its
+    torques compensate gravity. The lab: ``[physics] gravity_m_s2 = 0.01`` and no compensation (τ_g dropped);
+    beyond the lab: full gravity with MuJoCo's bias forces b(q, q̇) added to every torque command."""
 
     phases: tuple[ForcePhase, ...] = field(metadata={"min_len": 1})
+    compensate: bool = True
     arm: Side = "left"
     cycles: int = field(default=1, metadata={"min": 1, "max": 100})
     gains: ForceGains = ForceGains()
@@ -111,12 +102,11 @@ class WipeConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class TorqueParams(SimulationParams):
-    """The torque task's keys: the steps before the force stage, the force stage, the physics, the objects, and
-    what to measure (``[throw]`` and/or ``[wipe]``)."""
+    """The torque task's keys: the steps before the force stage, the force stage, the objects, and what to
+    measure (``[throw]`` and/or ``[wipe]``)."""
 
     steps: tuple[StepConfig, ...] = field(metadata={"min_len": 1})
     force: ForceConfig
-    physics: PhysicsConfig = PhysicsConfig()
     bricks: tuple[BrickConfig, ...] = ()
     walls: tuple[WallConfig, ...] = ()
     sponges: tuple[SpongeConfig, ...] = ()
@@ -128,14 +118,12 @@ class TorqueParams(SimulationParams):
         return ObjectsConfig(bricks=self.bricks, walls=self.walls, sponges=self.sponges)
 
 
-def build_world(p: TorqueParams) -> tuple[table.World, mujoco.MjModel]:
-    """The table with DE NIRO (the force arm on its torque motors, the other holding on its position servos),
-    the objects, and the file's gravity and sleeping."""
+def build_world(scenario: Scenario[TorqueParams]) -> tuple[table.World, mujoco.MjModel]:
+    """The table with DE NIRO (the force arm on its torque motors, the other holding on its position servos)
+    and the objects, compiled with the file's ``[physics]`` (a resting wall sleeps until the brick comes)."""
+    p = scenario.params
     world = table.build(DenirConfig.one_arm(p.force.arm, "torque"), p.objects())
-    world.spec.option.gravity = [0.0, 0.0, -p.physics.gravity_m_s2]
-    if p.physics.sleep:
-        world.spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-    return world, compile_spec(world.spec)
+    return world, compile_checked(world.spec, scenario, p.control_dt_s)
 
 
 def ik_model() -> mujoco.MjModel:
@@ -200,8 +188,7 @@ class TorqueTask:
                 raise ScenarioError(f"{src}: key 'force.phases': a throw needs a phase with release = true")
         if p.wipe is not None and p.wipe.object not in {s.name for s in p.sponges}:
             raise ScenarioError(f"{src}: key 'wipe.object': no sponge named '{p.wipe.object}'")
-        world, _ = self._world(scenario)
-        compile_checked(world.spec, scenario, p.control_dt_s)
+        self._world(scenario)
         last = next((s for s in reversed(p.steps) if s.xyz_m is not None), None)
         if last is None or last.xyz_m is None or last.rpy is None:
             raise ScenarioError(f"{src}: key 'steps': the force stage starts from the last step's pose; "
@@ -226,7 +213,7 @@ class TorqueTask:
 
     def _world(self, scenario: Scenario[TorqueParams]) -> tuple[table.World, mujoco.MjModel]:
         try:
-            return build_world(scenario.params)
+            return build_world(scenario)
         except ModelError as err:
             raise ModelError(f"{scenario.source}: the objects do not build: {err}") from err
 
@@ -252,13 +239,13 @@ class TorqueTask:
         """
         p = scenario.params
         side = p.force.arm
-        world, model = build_world(p)
+        world, model = build_world(scenario)
         q_start = arm_qpos(model, model.qpos0)
         robot = ik_model()
         timelines, t_end, _ = plan_sequence(robot, arm_qpos(robot, robot.qpos0), p.steps)
         force_s = t_end + p.force_delay_s
         arm = TorqueArm(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy(), force_s,
-                        p.force.phases, p.force.cycles, p.force.gains, p.physics.compensate, p.force.follow_s)
+                        p.force.phases, p.force.cycles, p.force.gains, p.force.compensate, p.force.follow_s)
         controllers: dict[str, Controller] = {f"{side}_arm": arm,
                                               f"{side}_gripper": TorqueGripper(timelines[side], arm)}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))

@@ -57,12 +57,6 @@ from dezniro.tasks.base import (
 Vec3 = tuple[float, float, float]
 REST_RAD_S = 0.01  # every joint slower than this: the arm is at rest
 POSTURE_OFFSET_RAD = (0.5, 0.0, -0.6, 0.0, 0.0, 0.0, 0.0)  # where IK starts looking for the other solution
-# The velocity servos' law is their damping, kv (ctrl − q̇). MuJoCo's discrete integrator solves that damping
-# implicitly together with the contacts, so the velocity scenes step at 5 ms (two steps a 100 Hz tick) with
-# the results of the table's 2 ms implicitfast step (a test compares every scenario's metrics); implicitfast
-# at 5 ms lets the brick slip 2 cm in the grasp.
-VELOCITY_TIMESTEP_S = 0.005
-VELOCITY_INTEGRATOR = mujoco.mjtIntegrator.mjINT_DISCRETE
 
 
 @dataclass(frozen=True)
@@ -141,12 +135,13 @@ def reference_of(r: ReferenceConfig, p0: np.ndarray, q0: np.ndarray) -> tuple[Po
 
 
 def build_world(p: VelocityParams) -> table.World:
-    """The table with DE NIRO and the objects, at the velocity scenes' physics step: the controlled arm on its
-    velocity servos, the other holding on its position servos (Baxter runs each limb in its own mode)."""
-    world = table.build(DenirConfig.one_arm(p.arm, "velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
-    world.spec.option.timestep = VELOCITY_TIMESTEP_S
-    world.spec.option.integrator = VELOCITY_INTEGRATOR
-    return world
+    """The table with DE NIRO and the objects: the controlled arm on its velocity servos, the other holding on
+    its position servos (Baxter runs each limb in its own mode). The velocity scenarios' files step it at 5 ms
+    with MuJoCo's discrete integrator (``[physics]``): the servos' law is their damping kv (ctrl − q̇), which
+    that integrator solves implicitly together with the contacts, with the results of the table's own 2 ms
+    implicitfast step (a test compares every scenario's metrics); implicitfast at 5 ms lets the brick slip
+    2 cm in the grasp."""
+    return table.build(DenirConfig.one_arm(p.arm, "velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
 
 
 class VelocityTask:
@@ -203,7 +198,7 @@ class VelocityTask:
         c, r, side = p.controller, p.reference, p.arm
         other = "right" if side == "left" else "left"
         world = build_world(p)
-        model = compile_spec(world.spec)
+        model = compile_checked(world.spec, scenario, p.control_dt_s)
         q_start = arm_qpos(model, model.qpos0)
         ik = ArmIk(model)
         idx = joint_qpos_indices(model, side)
