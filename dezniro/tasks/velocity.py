@@ -35,7 +35,6 @@ from dezniro.errors import ScenarioError
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics import manipulation
-from dezniro.names import compile_spec
 from dezniro.robots.denir import DenirConfig, arm_only_model, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
