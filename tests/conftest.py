@@ -1,7 +1,20 @@
-"""Shared fixtures. Importing dezniro first picks MuJoCo's off-screen GL backend before mujoco loads."""
+"""Shared fixtures, and the rule that sorts the tests into tiers. Importing dezniro first picks MuJoCo's
+off-screen GL backend before mujoco loads.
+
+The tiers (``make test-fast`` runs ``-m "not slow"``; ``make test``, what CI runs, runs both): a test is slow
+when it spawns a process, opens a browser or a display, or runs a whole scenario, a sweep or a tune. Nobody
+marks a test by hand: ``pytest_collection_modifyitems`` reads each test's code, the code of the fixtures it
+asks for and of the helpers of its module that it calls (transitively), and marks it ``slow`` when that
+code does one of these things (``SLOW_BECAUSE``). ``pytest --collect-only -q -m slow`` lists the slow tier;
+each slow test carries its reason in ``item.user_properties``.
+"""
 
 # isort: skip_file  (dezniro must be imported before mujoco: it chooses MuJoCo's GL backend)
+import ast
+import inspect
 import json
+import re
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
@@ -54,3 +67,78 @@ def run_twice(tmp_path: Path) -> Callable[[str], tuple[Path, Path]]:
 def deterministic_metrics(out: Path) -> dict:
     """metrics.json without the wall-clock keys (``*_wall_s``)."""
     return {k: v for k, v in json.loads((out / "metrics.json").read_text()).items() if not k.endswith("_wall_s")}
+
+
+# What makes a test slow, as the code that does it reads. Each pattern is matched against the source of the test,
+# of its fixtures and of the module-level helpers it calls.
+SLOW_BECAUSE = {
+    "spawns a process": re.compile(
+        r"\bsubprocess\b|\bPopen\b|\bsys\.executable\b|\bEXE\b|\bunshare\b|\bLocalBackend\b|\bRayBackend\b"
+        r"|\bray\.init\b|\bos\.fork\b|multiprocessing"),
+    "opens a browser or a display": re.compile(r"\bchromium\b|\bbrowser\.|\bXvfb\b|\bxvfb\b|\bscreenshot\b"),
+    "runs a whole scenario": re.compile(
+        r"\bexecute\(|\brun_twice\b|\bplay_scripted\(|\bsimulate\(|\bsimulate_and_measure\(|\bfingerprint"
+        r"|\b[A-Z]\w*Task\(\)\.run\(|\btask_of\([^)]*\)\.run\(|\.run\(\s*(load|sc|scenario)\b"),
+    "runs a sweep or a tune": re.compile(r"\brun_sweep\(|\brun_tuning\(|\bsweep_main\(|\btune_main\("),
+}
+
+
+def _source(obj: object) -> str:
+    try:
+        return textwrap.dedent(inspect.getsource(obj))  # type: ignore[arg-type]
+    except (OSError, TypeError):
+        return ""
+
+
+def _called_names(source: str) -> set[str]:
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return set()
+    return {node.id for node in ast.walk(tree) if isinstance(node, ast.Name)}
+
+
+def _code_of(item: pytest.Function) -> str:
+    """The test's source with its fixtures' and its module's helpers' that it reaches."""
+    module = item.module
+    seen: set[str] = set()
+    parts: list[str] = []
+    todo: list[object] = [item.function]
+    info = item._fixtureinfo  # noqa: SLF001 - the fixtures a test asks for, transitively (pytest's own record)
+    for name in info.names_closure:
+        for fixturedef in info.name2fixturedefs.get(name, ()):
+            todo.append(fixturedef.func)
+    while todo:
+        obj = todo.pop()
+        key = f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', id(obj))}"
+        if key in seen:
+            continue
+        seen.add(key)
+        source = _source(obj)
+        parts.append(source)
+        for name in _called_names(source):
+            helper = getattr(module, name, None)
+            if inspect.isfunction(helper) and helper.__module__ == module.__name__:
+                todo.append(helper)
+    params = getattr(item, "callspec", None)
+    if params is not None:
+        parts.append(repr(params.params))
+    return "\n".join(parts)
+
+
+def slow_reason(item: pytest.Function) -> str | None:
+    """Why the rule puts ``item`` in the slow tier, or None for the fast tier."""
+    code = _code_of(item)
+    for reason, pattern in SLOW_BECAUSE.items():
+        if pattern.search(code):
+            return reason
+    return None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if isinstance(item, pytest.Function):
+            reason = slow_reason(item)
+            if reason is not None:
+                item.add_marker(pytest.mark.slow)
+                item.user_properties.append(("slow_because", reason))

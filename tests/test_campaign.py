@@ -189,7 +189,6 @@ def test_resume_runs_only_what_is_missing_or_changed(small_sweep, tmp_path):
     assert [r["status"] for r in read_csv(copy / "sweep.csv")] == ["failed", "failed", "succeeded", "succeeded"]
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(not HAVE_RAY, reason="Ray is not installed (make venv installs requirements-ray.lock)")
 def test_ray_and_the_local_pool_give_the_same_sweep_csv(small_sweep, tmp_path):
     from dezniro.workers.backends import RayBackend
@@ -212,7 +211,6 @@ def _sweep_cli(*args: str, **kw) -> subprocess.Popen:
                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kw)
 
 
-@pytest.mark.slow
 def test_ctrl_c_keeps_finished_runs_and_resume_finishes_the_sweep(tmp_path):
     out = tmp_path / "sweep"
     proc = _sweep_cli("arm-pid", "--seeds", "0..39", "--jobs", "2", "--out", str(out), start_new_session=True)
@@ -324,7 +322,6 @@ def test_bad_tune_input_is_one_line_and_exit_2(args, message, tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr, proc.stderr
 
 
-@pytest.mark.slow
 def test_a_sweep_started_with_ctrl_c_ignored_ignores_it_in_its_workers_too(tmp_path):
     """A job started in the background of a shell without job control has SIGINT ignored: neither the sweep
     nor its workers' runs are interrupted by a SIGINT to the process group."""

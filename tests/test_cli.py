@@ -125,7 +125,6 @@ def test_diverged_simulation_is_a_failed_run(tmp_path, monkeypatch):
     assert metrics["success"] is False and metrics["diverged"] is True and "diverged" in metrics["reason"]
 
 
-@pytest.mark.slow
 def test_ctrl_c_leaves_no_half_written_video(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}

@@ -220,7 +220,6 @@ def test_a_path_file_must_run_from_the_start_to_the_goal(tmp_path):
     one_line(cli(*args), "key 'path.file'", "point 2 (-3, 0) m lies inside an obstacle")
 
 
-@pytest.mark.slow
 def test_a_path_written_by_a_run_drives_as_the_run_did(tmp_path):
     """drive-prm's path.csv, driven again as a path file: the same path (to the CSV's 6 decimals, 2e-7 m), the
     same drive. Both the controller and the start are continuous: before the base started at its resting depth,

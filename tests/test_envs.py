@@ -43,9 +43,7 @@ def test_random_actions_within_spec_for_one_second_without_warnings(name):
     assert env.physics.data.time == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("name", ["arm-pid", "brick-pass", pytest.param("drive-prm", marks=pytest.mark.slow),
-                                  pytest.param("wall-demolish", marks=pytest.mark.slow),
-                                  pytest.param("table-wipe", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", ["arm-pid", "brick-pass", "drive-prm", "wall-demolish", "table-wipe"])
 def test_scripted_controller_through_the_environment_equals_run_scenario_to_the_bit(name, tmp_path):
     env = envs.load(name)
     ts, steps = envs.play_scripted(env)

@@ -315,7 +315,6 @@ def test_ctrl_c_while_the_trajectory_is_written_leaves_complete_results_that_say
     assert (out / "run.json").is_file() and not list(out.glob(".*partial*"))
 
 
-@pytest.mark.slow
 def test_sigterm_mid_run_is_handled_as_ctrl_c(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen([*EXE, "arm-pid", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -80,7 +80,6 @@ def test_script_builds_the_same_steps_as_the_file():
         script.arm("middle")
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_brick_pass_survives_a_perturbed_start(seed, tmp_path):
     report = runner.execute(load("brick-pass", [f"seed={seed}"]), tmp_path, video=False)

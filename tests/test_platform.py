@@ -51,7 +51,6 @@ def test_a_key_the_task_does_not_read_is_one_line_and_exit_2(task):
     assert f"key '{key}'" in lines[0] and "unknown key" in lines[0] and f"{name}.toml" in lines[0]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("task", sorted(KEYS))
 def test_a_key_the_task_reads_takes_effect(task):
     name, _, used, metric = KEYS[task]
@@ -177,7 +176,6 @@ def test_a_group_named_in_the_file_must_exist(tmp_path):
     assert proc.returncode == 2 and "controllers.left_leg" in proc.stderr and "left_arm" in proc.stderr
 
 
-@pytest.mark.slow
 def test_one_arm_holds_while_the_other_plays_its_steps(tmp_path):
     """pick-place's first half (the left arm moves the brick from blue to red) with the right arm and gripper
     set to hold: the brick ends on red, and the right arm's joints stay where they started."""
@@ -208,7 +206,6 @@ def test_one_arm_holds_while_the_other_plays_its_steps(tmp_path):
 # --- output folders -------------------------------------------------------------------------------------------
 
 
-@pytest.mark.slow
 def test_twenty_runs_at_once_land_in_twenty_folders(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
     procs = [subprocess.Popen([*EXE, "arm-pid", "--no-video"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,

@@ -119,7 +119,6 @@ def test_same_seed_same_metrics_to_the_bit(run_twice):
         assert ta[key].tobytes() == tb[key].tobytes(), key
 
 
-@pytest.mark.slow
 def test_parallel_sweep_equals_serial(tmp_path):
     sc = load("arm-gain-sweep", ["duration_s=3.0"])
     serial = sc.with_params(dataclasses.replace(sc.params, sweep=dataclasses.replace(sc.params.sweep, jobs=1)))

@@ -308,8 +308,8 @@ def test_the_idle_arm_holds_on_its_position_servos(side):
     from dezniro.control.groups import actuator_kind
     from dezniro.tasks.torque import build_world
 
-    p = load("table-wipe").params
-    _, model = build_world(replace(p, force=replace(p.force, arm=side)))
+    sc = load("table-wipe")
+    _, model = build_world(sc.with_params(replace(sc.params, force=replace(sc.params.force, arm=side))))
     other = "right" if side == "left" else "left"
     for j in ("s0", "e1", "w2"):
         assert actuator_kind(model, model.actuator(f"{side}/{j}").id) == "motor"
@@ -318,9 +318,10 @@ def test_the_idle_arm_holds_on_its_position_servos(side):
     assert model.body_gravcomp[model.body(f"{other}/e1").id] == 1.0
 
 
-def test_a_constant_hold_is_asked_once():
-    """A hold on position servos commands the same targets every tick: the grouped controller asks it at the
-    reset and writes its command once; the other groups are asked every tick."""
+def test_a_hold_keeps_position_targets_and_pushes_back_on_torque_motors():
+    """A group nobody drives holds where it started, whatever its actuators: the position-servo arm's command
+    stays its starting angles however the state moves, while the torque arm's command answers the state (a
+    disturbed joint is pushed back towards its start, on top of gravity)."""
     from dezniro.control.groups import GroupedController, Hold
     from dezniro.robots import denir
     from dezniro.scenes import table as table_scene
@@ -330,29 +331,29 @@ def test_a_constant_hold_is_asked_once():
     data = mujoco.MjData(model)
     data.qpos[:] = arm_qpos(model, model.qpos0)
     mujoco.mj_forward(model, data)
-    calls = {}
-
-    class Counted(Hold):
-        def __call__(self, data):
-            calls[self.actuators[0]] = calls.get(self.actuators[0], 0) + 1
-            return super().__call__(data)
-
-    grouped = GroupedController(world.groups, {g: Counted(a) for g, a in world.groups.items()})
+    start = data.qpos.copy()
+    grouped = GroupedController(world.groups, {g: Hold(a) for g, a in world.groups.items()})
     grouped.reset(model, data)
-    for _ in range(5):
-        out = grouped(data).copy()
-    assert calls["right/s0"] == 1 and calls["left/s0"] == 5  # the torque arm's hold: every tick, not at the reset
     right = [model.actuator(f"right/{j}").id for j in denir.ARM_JOINTS]
-    np.testing.assert_array_equal(out[right], data.qpos[joint_qpos_indices(model, "right")])
+    left = [model.actuator(f"left/{j}").id for j in denir.ARM_JOINTS]
+    before = grouped(data).copy()
+    np.testing.assert_array_equal(before[right], start[joint_qpos_indices(model, "right")])
+    s1 = model.jnt_qposadr[model.joint("left/s1").id]
+    for arm in ("left", "right"):  # both arms pushed 0.1 rad along S1 from where they started
+        data.qpos[model.jnt_qposadr[model.joint(f"{arm}/s1").id]] += 0.1
+    mujoco.mj_forward(model, data)
+    after = grouped(data).copy()
+    np.testing.assert_array_equal(after[right], start[joint_qpos_indices(model, "right")])
+    s1_act = model.actuator("left/s1").id
+    assert data.qpos[s1] > start[s1] and after[s1_act] - data.qfrc_bias[model.jnt_dofadr[model.joint("left/s1").id]] < 0
+    assert not np.array_equal(after[left], before[left])
 
 
-def test_consecutive_indices_become_a_slice():
-    """An arm's qpos and dof addresses, consecutive, index by a slice (a view); any other list stays an array
-    that picks the same elements."""
+def test_index_lists_pick_the_same_elements_whatever_their_form():
+    """``contiguous`` (how the force law indexes an arm's qpos and dofs) picks exactly the listed elements, in
+    order, for runs of consecutive indices and for any other list."""
     from dezniro.control.force import contiguous
 
-    v = np.arange(10.0)
-    assert contiguous([3, 4, 5]) == slice(3, 6)
-    picked = contiguous([1, 3, 4])
-    assert not isinstance(picked, slice)
-    np.testing.assert_array_equal(v[picked], [1.0, 3.0, 4.0])
+    v = np.arange(10.0) * 1.5
+    for idx in ([3, 4, 5], [0], [1, 3, 4], [9, 8], [2, 2, 3], list(range(10))):
+        np.testing.assert_array_equal(v[contiguous(idx)], v[idx])

@@ -11,7 +11,6 @@ from dezniro import runner
 from dezniro.tasks import load
 
 
-@pytest.mark.slow
 def test_video_frames_show_the_arm_moving(tmp_path):
     sc = load("arm-pid", ["video.width=320", "video.height=240", "video.fps=10"])
     runner.execute(sc, tmp_path, video=True)

@@ -254,7 +254,7 @@ def _job_web_viewer_serves_its_page_streams_logged_states_and_scrubs(run_folder)
     try:
         player.start()
         page = urllib.request.urlopen(screen.url, timeout=10).read().decode()
-        assert "<!doctype html>" in page.lower() and ".wasm" in page or "web_client" in page
+        assert "<!doctype html>" in page.lower() and (".wasm" in page or "web_client" in page)
         first = payloads(screen.port, 3)
         assert first and all(logged_frames_in(p, qpos) for p in first), "it streams logged states"
         n = len(qpos)
@@ -354,7 +354,6 @@ def _url_port(proc: subprocess.Popen) -> int:
     raise AssertionError(f"no viewer URL printed; stderr: {proc.stderr.read() if proc.stderr else ''}")
 
 
-@pytest.mark.slow
 def test_view_streams_the_live_run_and_stops_when_it_ends(tmp_path, reap):
     out = tmp_path / "live"
     proc = reap(_cli("arm-pid", "--view", "--rate", "3", "--no-video", "--out", str(out), home=str(tmp_path)))
@@ -373,7 +372,6 @@ def test_view_streams_the_live_run_and_stops_when_it_ends(tmp_path, reap):
     assert (out / "report.html").is_file()
 
 
-@pytest.mark.slow
 def test_ctrl_c_stops_a_viewed_run_cleanly(tmp_path, reap):
     out = tmp_path / "live"
     proc = reap(_cli("arm-pid", "--view", "--rate", "0.5", "--no-video", "--out", str(out), home=str(tmp_path)))
@@ -388,7 +386,6 @@ def test_ctrl_c_stops_a_viewed_run_cleanly(tmp_path, reap):
     assert not reachable(LOOPBACK, port)
 
 
-@pytest.mark.slow
 def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder, reap):
     env = {**os.environ, "HOME": str(tmp_path)}
     env.pop("DISPLAY", None)
@@ -440,7 +437,6 @@ def test_replay_of_a_folder_without_the_log_and_a_port_in_use(tmp_path, run_fold
             assert proc.stderr.count("\n") == 1
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed (make test installs it)")
 def test_headless_chromium_draws_the_replay_with_its_wasm_client(run_folder, tmp_path):
     in_fresh_process(_job_headless_chromium_draws_the_replay_with_its_wasm_client, run_folder, tmp_path)
@@ -494,7 +490,6 @@ def x_display(tmp_path):
     proc.wait(10)
 
 
-@pytest.mark.slow
 def test_with_a_display_view_opens_mujocos_window_and_the_run_is_unchanged(tmp_path, x_display):
     out, plain = tmp_path / "viewed", tmp_path / "plain"
     env = {**os.environ, "HOME": str(tmp_path), "DISPLAY": x_display}
