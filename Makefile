@@ -54,14 +54,17 @@ demo: $(STAMP)
 	$(BIN)/run-scenario brick-pass --out runs/demo --force
 	@echo "video: runs/demo/video.mp4"
 
-# Every test, slow ones included (CI runs exactly this). pytest exit code 5 means no test ran: a failure here.
+# Every test, slow ones included (CI runs exactly this), on every core (pytest-xdist; the tests that listen on a
+# port share one worker). pytest exit code 5 means no test ran: a failure here.
+PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup
 test: $(STAMP) browser
-	@$(BIN)/python -m pytest; rc=$$?; \
+	@$(PYTEST); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
-# Everything but the tests marked slow.
-test-fast: $(STAMP) browser
-	$(BIN)/python -m pytest -m "not slow"
+# The fast tier: everything the rule in tests/conftest.py does not mark slow (no process, browser, display,
+# whole scenario, sweep or tune).
+test-fast: $(STAMP)
+	$(PYTEST) -m "not slow"
 
 # OMPL is an optional benchmark dependency: if it cannot be installed, its rows are skipped.
 bench: $(STAMP)

@@ -6,7 +6,8 @@ when it spawns a process, opens a browser or a display, or runs a whole scenario
 marks a test by hand: ``pytest_collection_modifyitems`` reads each test's code, the code of the fixtures it
 asks for and of the helpers of its module that it calls (transitively), and marks it ``slow`` when that
 code does one of these things (``SLOW_BECAUSE``). ``pytest --collect-only -q -m slow`` lists the slow tier;
-each slow test carries its reason in ``item.user_properties``.
+each slow test carries its reason in ``item.user_properties``. The tests that listen on a port share one
+xdist group, so ``make test`` can run the tiers on both cores (``-n 2 --dist loadgroup``).
 """
 
 # isort: skip_file  (dezniro must be imported before mujoco: it chooses MuJoCo's GL backend)
@@ -135,6 +136,12 @@ def slow_reason(item: pytest.Function) -> str | None:
     return None
 
 
+# Tests that listen on this machine's ports (the web viewer's first free port from 8080, a replay's) run one
+# after another in one worker when the tiers run in parallel (``pytest -n 2 --dist loadgroup``): two at once
+# would each see the other's server where they check that nothing listens.
+SERVES_ON_A_PORT = re.compile(r"\bport\b|--view\b|--replay\b|\bstudio\b|\bStudio\b|\blive_view\b")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         if isinstance(item, pytest.Function):
@@ -142,3 +149,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             if reason is not None:
                 item.add_marker(pytest.mark.slow)
                 item.user_properties.append(("slow_because", reason))
+            if SERVES_ON_A_PORT.search(_code_of(item)):
+                item.add_marker(pytest.mark.xdist_group("ports"))

@@ -252,7 +252,7 @@ def test_the_sweep_table_says_where_mujoco_disagrees(tmp_path):
 def test_the_labs_scaled_gravity_without_compensation():
     """The lab's way: gravity 0.01 m/s² and no τ_g term. The arm still picks and presses (the weights it would
     have to carry are a thousandth), and the table then carries the lab's 15 N alone."""
-    sc = load("table-wipe", ["physics.gravity_m_s2=0.01", "physics.compensate=false"])
+    sc = load("table-wipe", ["physics.gravity_m_s2=0.01", "force.compensate=false"])
     setup = TorqueTask().setup(sc)
     assert setup.episode.model.opt.gravity[2] == pytest.approx(-0.01)
     m = TorqueTask().run(sc, HEADLESS).metrics
