@@ -234,13 +234,13 @@ def _main(argv: Sequence[str] | None) -> int:
     live = None
     try:
         sc = tasks.load(args.scenario, overrides_from(args))
-        runner.preflight(sc, video=not args.no_video)
+        prepared = runner.preflight(sc, video=not args.no_video)  # built once: checked, then run
         if args.view:
             live = live_view(sc, args)
         out = runner.prepare_out_dir(args.out, args.force, sc.name, clear=args.force)
         try:
             report = runner.execute(sc, out.path, video=not args.no_video, progress=progress, jobs=args.jobs,
-                                    live=live)
+                                    live=live, prepared=prepared)
         except KeyboardInterrupt:  # outside the task's run (which execute records itself): say so in the folder
             runner.record_interrupted(sc, out.path)
             progress.done()

@@ -57,6 +57,6 @@ def write_json_atomic(path: Path, obj: Mapping[str, Any]) -> None:
 def write_npz_atomic(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Write a compressed .npz atomically."""
     def write(f: IO[bytes]) -> None:
-        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+        np.savez_compressed(f, allow_pickle=True, **dict(arrays))
 
     _atomic(path, write)

@@ -16,6 +16,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from dezniro.plan.grid import Footprint, dilate, footprint_mask  # noqa: E402
+from dezniro.plan.paths import path_length
 
 
 def save(fig: plt.Figure, path: Path) -> str:
@@ -142,27 +143,27 @@ def plot_cspace(original: Any, width_m: float, out_dir: Path) -> str:
     return save(fig, out_dir / "cspace.png")
 
 
-def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path) -> list[str]:
-    """The planner's figure: its samples, roadmap, trees or force field, the raw and the final path."""
+def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path, margin: float = 0.0) -> list[str]:
+    """The planner's figure: its samples, roadmap, trees or force field, the raw and the final path, on the
+    C-space dilated by the robot and twice the safety ``margin`` [m]."""
     files = [plot_cspace(original, params.robot.width_m, out_dir)]
-    margin = getattr(getattr(params, "drive", None), "safety_margin_m", 0.0)
     cspace = dilate(original, params.robot.footprint, params.robot.width_m + 2 * margin)
     fig, ax = plt.subplots(figsize=(8, 8))
     _show_map(ax, original, cspace)
-    extra = plan.extra
-    if "roadmap" in extra:
-        rm = extra["roadmap"]
+    figure = plan.figure
+    if figure.roadmap is not None and figure.samples is not None:
+        rm = figure.roadmap
         ax.add_collection(LineCollection(list(rm.nodes[rm.edges]), colors="tab:blue", linewidths=0.2, alpha=0.25))
-        smp = extra["samples"]
+        smp = figure.samples
         ax.plot(smp.rejected[:, 0], smp.rejected[:, 1], "x", color="tab:red", ms=2, alpha=0.5, label="rejected")
         ax.plot(smp.accepted[:, 0], smp.accepted[:, 1], ".", color="tab:blue", ms=3, label="accepted")
-    if "trees" in extra:
-        for (pts, parent), colour in zip(extra["trees"], ("tab:blue", "tab:purple")):
+    if figure.trees is not None:
+        for (pts, parent), colour in zip(figure.trees, ("tab:blue", "tab:purple")):
             has = parent >= 0
             segs = np.stack([pts[has], pts[parent[has]]], axis=1)
             ax.add_collection(LineCollection(list(segs), colors=colour, linewidths=0.8))
-    if "field" in extra:
-        fieldmap = extra["field"]
+    if figure.potential_field is not None and figure.trajectory is not None:
+        fieldmap = figure.potential_field
         x0, x1, y0, y1 = original.extent_m
         gx, gy = np.meshgrid(np.arange(x0 + 0.5, x1, 0.6), np.arange(y0 + 0.5, y1, 0.6))
         pts = np.column_stack([gx.ravel(), gy.ravel()])
@@ -170,10 +171,10 @@ def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path) -> list[str]
         forces = np.array([fieldmap.force(q) for q in pts[free]])
         unit = forces / np.maximum(np.linalg.norm(forces, axis=1, keepdims=True), 1e-12)
         ax.quiver(pts[free, 0], pts[free, 1], unit[:, 0], unit[:, 1], color="tab:gray", scale=40, width=0.002)
-        traj = extra["trajectory"]
+        traj = figure.trajectory
         ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:red", lw=1.5, label="descent")
         ax.plot(traj[-1, 0], traj[-1, 1], "o", color="tab:red", ms=8, mfc="none")
-    raw = extra.get("raw_path")
+    raw = figure.raw_path
     if raw is not None and len(raw) and (len(raw) != len(plan.path) or not np.allclose(raw, plan.path)):
         ax.plot(raw[:, 0], raw[:, 1], "-", color="tab:orange", lw=1.5, label="raw path")
     if len(plan.path):
@@ -187,7 +188,7 @@ def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path) -> list[str]
     gx_, gy_ = params.query.goal_m
     ax.plot(sx, sy, "s", color="black", ms=9, label="start")
     ax.plot(gx_, gy_, "*", color="gold", mec="black", ms=15, label="goal")
-    length = plan.metrics.get("path_length_m")
+    length = path_length(plan.path) if len(plan.path) else None
     title = f"{params.planner.kind}" + (f": {length:.2f} m" if length else ": no path")
     ax.set_title(title)
     ax.legend(loc="lower left", fontsize=8)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import importlib.metadata
 import math
 import os
@@ -12,8 +13,8 @@ import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
@@ -35,19 +36,65 @@ from dezniro.errors import (
     UnreachablePose,
 )
 from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
+from dezniro.metrics.record import Scalar
 from dezniro.names import resolve
 from dezniro.report import write_index, write_report
 from dezniro.report.page import SCENARIO_COPY
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Observer
 from dezniro.tasks import task_of
-from dezniro.tasks.base import Metrics, RunContext, TaskResult
+from dezniro.tasks.base import (
+    HEADLESS,
+    Arrays,
+    Built,
+    ComputedTask,
+    Ended,
+    Outcome,
+    RowRun,
+    RunContext,
+    SimulatedTask,
+    SweepTask,
+    Task,
+    rows_sim_time_s,
+    run_baselines,
+    run_row,
+    simulate,
+)
+from dezniro.workers.backends import LocalBackend, available_cpus
+
+Metrics = dict[str, Scalar]  # metrics.json: the header, the task's metrics by name, the verdict
 
 EXIT_SUCCESS = 0
 EXIT_TASK_FAILED = EXIT_RUN_FAILED  # a run whose criteria do not hold, or that failed (dezniro.errors.RunFailure)
 EXIT_INTERRUPTED = 130
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_SUCCESS", "EXIT_TASK_FAILED", "Report", "RunFault", "execute",
            "judge", "preflight", "prepare_out_dir"]
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A simulating task's run, built once before anything is written (for the video's camera check, the run
+    and an environment): the ``Built``, or the measurement of a run that ends before anything moves, or the
+    pose out of reach that stops it."""
+
+    built: Built[Any] | None = None
+    ended: Ended[Any, Any] | None = None
+    unreachable: UnreachablePose | None = None
+
+
+@dataclass
+class TaskResult:
+    """What a task's run produced, for the runner to judge and write: its metrics by name, the trajectory
+    (the log and the measurement's references), the model that ran, the task's files, the failure hint, the
+    summary line and the simulated time [s]."""
+
+    metrics: Metrics
+    arrays: Arrays = field(default_factory=dict)
+    spec: mujoco.MjSpec | None = None
+    files: list[str] = field(default_factory=list)
+    hint: str | None = None
+    summary: str | None = None
+    sim_time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -152,33 +199,45 @@ def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear:
     return OutDir(out_dir, lock)
 
 
-def preflight(scenario: Scenario, video: bool) -> None:
-    """What can be refused before anything runs or any folder is made, for a run with a video: the encoder,
-    and (a simulating task's run built once: the scene, the model) the camera the video looks through.
+def prepare(scenario: Scenario[Any]) -> Prepared | None:
+    """Build a simulating task's run once, or a sweep's video row (None for a task without physics, or a sweep
+    whose video shows no row)."""
+    task = task_of(scenario)
+    if isinstance(task, SweepTask):
+        row = task.video_row(scenario)
+        if row is None:
+            return None
+        task, scenario = task.row_task, row
+    if not isinstance(task, SimulatedTask):
+        return None
+    try:
+        built = task.build(scenario)
+    except UnreachablePose as err:
+        return Prepared(unreachable=err)  # a result of the run (it reports the residuals), not bad input
+    return Prepared(ended=built) if isinstance(built, Ended) else Prepared(built=built)
+
+
+def preflight(scenario: Scenario[Any], video: bool) -> Prepared | None:
+    """What can be refused before anything runs or any folder is made: the run built once (its model, names
+    and control period checked), and for a run with a video the encoder and the camera it looks through. The
+    result is handed to ``execute``, which runs it without building again.
 
     Raises:
-        DezniroError: one line naming the file and the key.
+        InputError: one line naming the file and the key.
     """
-    if not video:
-        return
-    try:
-        imageio_ffmpeg.get_ffmpeg_exe()
-    except RuntimeError as err:
-        raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
-    task = task_of(scenario)
-    setup_fn = getattr(task, "setup", None)
-    if setup_fn is None:
-        return
-    try:
-        setup = setup_fn(scenario)
-    except UnreachablePose:
-        return  # a pose the arm cannot reach is a result of the run (it reports the residuals), not bad input
-    camera = getattr(getattr(scenario.params, "video", None), "camera", None)
-    if camera is not None:
+    if video:
         try:
-            resolve(setup.episode.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            imageio_ffmpeg.get_ffmpeg_exe()
+        except RuntimeError as err:
+            raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
+    prepared = prepare(scenario)
+    if video and prepared is not None and prepared.built is not None:
+        camera = scenario.params.video.camera  # a sweep's video row looks through the sweep's camera
+        try:
+            resolve(prepared.built.episode.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         except ModelError as err:
             raise ScenarioError(f"{scenario.source}: key 'video.camera': {err}") from None
+    return prepared
 
 
 def compiled_model_bytes(spec: mujoco.MjSpec) -> bytes:
@@ -205,13 +264,15 @@ def execute(
     jobs: int = 0,
     live: Observer | None = None,
     index: bool = True,
+    prepared: Prepared | None = None,
 ) -> Report:
     """Run ``scenario`` and write its outputs into ``out_dir`` (which must exist): metrics.json, run.json,
     the scenario file as run, the trajectory and model, then report.html, and the index of the folder of runs.
 
     A diverged simulation and Ctrl-C are recorded as failures (exit codes 1 and 130), with their report;
     nothing already written is left half-written. ``live`` watches the run as it happens (a viewer). A sweep
-    passes ``index=False`` and writes its folder's index itself, once for many runs.
+    passes ``index=False`` and writes its folder's index itself, once for many runs. ``prepared`` is the run
+    ``preflight`` built (built here when not given).
     """
     task = task_of(scenario)
     header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.seed, "task": task.name}
@@ -220,7 +281,7 @@ def execute(
     before = set(out_dir.iterdir())
     result: TaskResult | None = None
     try:
-        result = task.run(scenario, ctx)
+        result = run_task(task, scenario, ctx, prepared)
     except SimulationDiverged as err:
         metrics: Metrics = {**header, "success": False, "reason": str(err), "diverged": True}
         exit_code = EXIT_TASK_FAILED
@@ -273,6 +334,71 @@ def execute(
         except OSError:
             pass  # the folder of runs is not writable: the run's own results are complete, the index is a convenience
     return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None)
+
+
+def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
+             prepared: Prepared | None = None) -> TaskResult:
+    """The run in the runner's order: build (unless ``prepared``) → simulate → measure, then the task's files
+    and summary. A pose out of reach found while building ends the run before anything moves."""
+    params = scenario.params
+    spec = None
+    sim_time_s = 0.0
+    if isinstance(task, SimulatedTask):
+        prepared = prepared or prepare(scenario)
+        assert prepared is not None
+        if prepared.unreachable is not None:
+            err = prepared.unreachable
+            return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
+        if prepared.ended is not None:
+            outcome: Outcome[Any, Any] = Outcome(prepared.ended.measured, {}, prepared.ended.state)
+        else:
+            built = prepared.built
+            assert built is not None
+            log = simulate(built, scenario, ctx)
+            baselines = run_baselines(task, built)
+            outcome = Outcome(task.measure(params, built.state, log, baselines), log, built.state, baselines)
+            spec = built.spec
+            sim_time_s = params.duration_s + rows_sim_time_s(baselines)
+    elif isinstance(task, ComputedTask):
+        state, measured = task.compute(scenario)
+        outcome = Outcome(measured, {}, state)
+    elif isinstance(task, SweepTask):
+        rows = run_rows(task.row_task, task.rows(scenario), task.jobs(scenario) or ctx.jobs)
+        if ctx.progress is not None:
+            ctx.progress(1.0)
+        table, measured = task.combine(scenario, rows)
+        outcome = Outcome(measured, {}, table, tuple(rows))
+        sim_time_s = rows_sim_time_s(rows)
+        shown = task.video_row(scenario)
+        if shown is not None and ctx.out_dir is not None:
+            built_row = prepared.built if prepared is not None and prepared.built is not None else (
+                task.row_task.build(shown))
+            if isinstance(built_row, Built):
+                if ctx.video:
+                    simulate(built_row, shown, RunContext(out_dir=ctx.out_dir, video=True))
+                spec = built_row.spec
+    else:
+        raise TypeError(f"task {task.name!r} is not a SimulatedTask, ComputedTask or SweepTask")
+    result = outcome.measured
+    files = task.write_files(params, ctx.out_dir, outcome) if ctx.out_dir is not None else []
+    return TaskResult(metrics=result.metrics.flat(), arrays={**outcome.log, **result.references}, spec=spec,
+                      files=files, hint=result.hint, summary=task.summary(params, result.metrics),
+                      sim_time_s=sim_time_s)
+
+
+def run_rows(task: SimulatedTask[Any, Any, Any], rows: Sequence[Scenario[Any]], jobs: int) -> list[RowRun]:
+    """Every row's run on ``jobs`` local workers (0: one per CPU this process may use); each row is independent
+    and deterministic, so the order of the results is the rows' whatever the workers."""
+    backend = LocalBackend(min(jobs or available_cpus(), len(rows)))
+    try:
+        return backend.map(functools.partial(run_row, task), rows)
+    finally:
+        backend.close()
+
+
+def evaluate(scenario: Scenario[Any]) -> Metrics:
+    """A scenario's metrics from a headless run that writes nothing (a tuner's objective)."""
+    return dict(run_task(task_of(scenario), scenario, HEADLESS).metrics)
 
 
 INTERRUPTED = "interrupted by the user (Ctrl-C or SIGTERM)"

@@ -38,12 +38,12 @@ from dezniro.campaign.plan import make_plan as make_sweep_plan
 from dezniro.campaign.sweep import run_sweep
 from dezniro.io import write_json_atomic
 from dezniro.plan.grid import load_map as load_occupancy
-from dezniro.runner import execute
+from dezniro.runner import execute, run_task
 from dezniro.scenario import scenario_files
 from dezniro.sim import loop
 from dezniro.sim.video import VideoRecorder, make_renderer
 from dezniro.tasks import load, simulated, task_of
-from dezniro.tasks.base import HEADLESS, RunContext, Setup, simulate
+from dezniro.tasks.base import HEADLESS, Built, RunContext, simulate
 from dezniro.tasks.plan import make_plan, map_path
 from dezniro.workers.backends import LocalBackend, RayBackend
 
@@ -51,11 +51,13 @@ REPEATS = 7
 ALL_CORES = RunContext(out_dir=None, video=False, jobs=0)  # headless, a sweep's rows on every core (the CLI's default)
 
 
-def _fresh(name: str) -> tuple[Any, Setup]:
+def _fresh(name: str) -> tuple[Any, Built[Any]]:
     sc = load(name)
     task = simulated(sc)
     assert task is not None
-    return sc, task.setup(sc)
+    built = task.build(sc)
+    assert isinstance(built, Built)
+    return sc, built
 
 
 def bench_step_loop(name: str) -> dict[str, float]:
@@ -99,8 +101,8 @@ def bench_env(name: str) -> dict[str, float]:
         task = simulated(sc)
         assert task is not None
         t0 = time.perf_counter()
-        arrays = simulate(setup, sc, HEADLESS)
-        task.measure(sc, setup, arrays)
+        log = simulate(setup, sc, HEADLESS)
+        task.measure(sc.params, setup.state, log)
         plain.append((time.perf_counter() - t0) / setup.episode.n_ticks)
 
         env = envs.load(name)
@@ -150,7 +152,7 @@ def bench_realtime(prefix: str = "") -> dict[str, dict[str, float]]:
         walls, sim = [], 0.0
         for _ in range(3 if name.startswith(("drive", "brick", "pick")) else 5):
             t0 = time.perf_counter()
-            sim = task_of(sc).run(sc, ALL_CORES).sim_time_s
+            sim = run_task(task_of(sc), sc, ALL_CORES).sim_time_s
             walls.append(time.perf_counter() - t0)
         wall = min(walls)  # best of N: the run's own cost, least disturbed by the shared machine
         out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}
@@ -166,11 +168,12 @@ def bench_wall_sizes(rows: Sequence[int] = (2, 4, 8, 16)) -> dict[str, dict[str,
         sc = load("wall-demolish", [f"walls.0.rows={r}"])
         task = task_of(sc)
         t0 = time.perf_counter()
-        result = task.run(sc, ALL_CORES)
+        result = run_task(task, sc, ALL_CORES)
         ours = time.perf_counter() - t0
         raw = {}
         for sleep in (True, False):
-            setup = task.setup(sc)
+            setup = task.build(sc)
+            assert isinstance(setup, Built)
             ep = setup.episode
             m, d = ep.model, ep.data
             if not sleep:
@@ -202,10 +205,10 @@ def _plans(name: str, seeds: int, overrides: tuple[str, ...] = ()) -> tuple[list
     sc = load(name, list(overrides))
     times, lengths, optimum = [], [], float("nan")
     for seed in range(seeds):
-        plan, _ = make_plan(sc.params, sc.source, seed, 0.0)
-        times.append(float(plan.metrics["planning_wall_s"]))  # type: ignore[arg-type]
-        lengths.append(float(plan.metrics["path_length_m"] or float("nan")))  # type: ignore[arg-type]
-        optimum = float(plan.metrics["optimal_length_m"])  # type: ignore[arg-type]
+        m = make_plan(sc.params, sc.source, seed, 0.0).metrics
+        times.append(m.planning_wall_s)
+        lengths.append(m.path_length_m if m.path_length_m is not None else float("nan"))
+        optimum = m.optimal_length_m if m.optimal_length_m is not None else float("nan")
     return times, lengths, optimum
 
 
@@ -354,14 +357,16 @@ def bench_sweeps(runs: int = 200, name: str = "arm-pid") -> dict[str, Any]:
         # the fixed cost of one run, in this process
         sc = load(name)
         task = task_of(sc)
+        simulating = simulated(sc)
+        assert simulating is not None
         n = 10
         t0 = time.perf_counter()
         for _ in range(n):
-            task.setup(sc)  # type: ignore[attr-defined]
+            simulating.build(sc)
         build = (time.perf_counter() - t0) / n
         t0 = time.perf_counter()
         for _ in range(n):
-            task.run(sc, HEADLESS)
+            run_task(task, sc, HEADLESS)
         run = (time.perf_counter() - t0) / n
         t0 = time.perf_counter()
         for k in range(n):

@@ -19,11 +19,11 @@ import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
-import dezniro  # noqa: F401  (sets MUJOCO_GL: first, before anything imports mujoco)
 import mujoco
 import numpy as np
 import pytest
 
+import dezniro  # noqa: F401  (sets MUJOCO_GL: first, before anything imports mujoco)
 from dezniro.paths import ASSETS_DIR
 
 
@@ -78,8 +78,8 @@ SLOW_BECAUSE = {
         r"|\bray\.init\b|\bos\.fork\b|multiprocessing"),
     "opens a browser or a display": re.compile(r"\bchromium\b|\bbrowser\.|\bXvfb\b|\bxvfb\b|\bscreenshot\b"),
     "runs a whole scenario": re.compile(
-        r"\bexecute\(|\brun_twice\b|\bplay_scripted\(|\bsimulate\(|\bsimulate_and_measure\(|\bfingerprint"
-        r"|\b[A-Z]\w*Task\(\)\.run\(|\btask_of\([^)]*\)\.run\(|\.run\(\s*(load|sc|scenario)\b"),
+        r"\bexecute\(|\brun_twice\b|\bplay_scripted\(|\bsimulate\(|\brun_task\(|\brun_row\(|\bevaluate\("
+        r"|\bfingerprint"),
     "runs a sweep or a tune": re.compile(r"\brun_sweep\(|\brun_tuning\(|\bsweep_main\(|\btune_main\("),
 }
 
@@ -139,7 +139,8 @@ def slow_reason(item: pytest.Function) -> str | None:
 # Tests that listen on this machine's ports (the web viewer's first free port from 8080, a replay's) run one
 # after another in one worker when the tiers run in parallel (``pytest -n 2 --dist loadgroup``): two at once
 # would each see the other's server where they check that nothing listens.
-SERVES_ON_A_PORT = re.compile(r"\bport\b|--view\b|--replay\b|\bstudio\b|\bStudio\b|\blive_view\b")
+SERVES_ON_A_PORT = re.compile(r"\bport\b|--view\b|--replay\b|\b[Ss]tudio\b|\blive_view\b|Screen\b|\bopen_screen\b"
+                              r"|\bviewer\b|\breplay\b|\bLiveView\b")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -5,6 +5,7 @@ import numpy as np
 
 from dezniro.control.pid import JointPid, PidGains
 from dezniro.control.trajectory import Segment, minimum_jerk, piecewise_reference
+from dezniro.runner import run_task
 from dezniro.tasks import load
 from dezniro.tasks.arm import ArmTargetsTask
 from dezniro.tasks.base import HEADLESS, simulate
@@ -64,10 +65,10 @@ def test_pd_static_droop_equals_gravity_over_kp():
     """Closed loop in MuJoCo: with Ki = 0 the held error is tau_gravity / Kp, tau from MuJoCo's qfrc_bias."""
     sc = load("arm-pid", ["duration_s=16.0", "targets.xyz_m=[[1.0, 1.0, 2.0]]", "targets.move_s=2.0",
                           "targets.hold_s=14.0"])
-    setup = ArmTargetsTask().setup(sc)
+    setup = ArmTargetsTask().build(sc)
     arrays = simulate(setup, sc, HEADLESS)
     model, data = setup.episode.model, setup.episode.data
-    error = setup.extra["q_ref"][-1] - arrays["qpos"][-1]
+    error = setup.state.q_ref[-1] - arrays["qpos"][-1]
     mujoco.mj_forward(model, data)
     kp = np.array(sc.params.controller.kp)
     np.testing.assert_allclose(kp * error, data.qfrc_bias, atol=1e-3)
@@ -77,7 +78,7 @@ def test_pd_static_droop_equals_gravity_over_kp():
 def test_integral_action_removes_the_droop():
     sc = load("arm-pid", ["duration_s=20.0", "targets.xyz_m=[[1.0, 1.0, 2.0]]", "targets.move_s=2.0",
                           "targets.hold_s=18.0", "controller.ki=[200.0, 200.0, 200.0]"])
-    result = ArmTargetsTask().run(sc, HEADLESS)
-    pd_only = ArmTargetsTask().run(load("arm-pid", ["duration_s=20.0", "targets.xyz_m=[[1.0, 1.0, 2.0]]",
-                                                    "targets.move_s=2.0", "targets.hold_s=18.0"]), HEADLESS)
+    result = run_task(ArmTargetsTask(), sc, HEADLESS)
+    pd_only = run_task(ArmTargetsTask(), load("arm-pid", ["duration_s=20.0", "targets.xyz_m=[[1.0, 1.0, 2.0]]",
+                                                         "targets.move_s=2.0", "targets.hold_s=18.0"]), HEADLESS)
     assert result.metrics["target_1_error_m"] < 1e-3 < pd_only.metrics["target_1_error_m"]

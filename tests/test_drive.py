@@ -17,6 +17,7 @@ from dezniro.metrics import driving
 from dezniro.paths import REPO_ROOT, SCENARIOS_DIR
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.paths import clearance_along, min_clearance_m
+from dezniro.runner import run_task
 from dezniro.scenes import arena
 from dezniro.sim import loop
 from dezniro.tasks import load
@@ -159,7 +160,7 @@ def test_the_base_rolls_on_its_wheels_and_ramps_its_commands():
     integrator the base outran its wheels by up to 0.19 m/s at each speed change (its implicit actuator
     damping is applied after the contact solve); the arena's discrete integrator solves them together."""
     sc = load("drive-prm")
-    setup = DriveTask().setup(sc)
+    setup = DriveTask().build(sc)
     loop.run(setup.episode, setup.controller, sc.seed)
     arrays = setup.logger.arrays()
     m = setup.episode.model
@@ -180,9 +181,9 @@ def test_the_base_rolls_on_its_wheels_and_ramps_its_commands():
 def test_the_drive_is_converged_in_the_timestep():
     """The arena's step (assets/scenes/arena.xml) against one five times finer: the same time to goal to
     the control tick, the same path to a centimetre."""
-    coarse = DriveTask().run(load("drive-prm"), HEADLESS_RUN).metrics
+    coarse = run_task(DriveTask(), load("drive-prm"), HEADLESS_RUN).metrics
     step = float(re.search(r'timestep="([0-9.]+)"', arena.ARENA_FILE.read_text()).group(1))
-    fine = DriveTask().run(load("drive-prm", [f"physics.timestep_s={step / 5!r}"]), HEADLESS_RUN).metrics
+    fine = run_task(DriveTask(), load("drive-prm", [f"physics.timestep_s={step / 5!r}"]), HEADLESS_RUN).metrics
     assert fine["reached_goal"] and coarse["reached_goal"]
     assert abs(fine["time_to_goal_s"] - coarse["time_to_goal_s"]) <= 0.02 + 1e-9
     assert abs(fine["driven_length_m"] - coarse["driven_length_m"]) <= 0.01

@@ -9,14 +9,15 @@ import pytest
 
 from dezniro import envs, runner
 from dezniro.scenario import scenario_files
-from dezniro.tasks import load, simulated
+from dezniro.tasks import load
 
-SIMULATED = [n for n in sorted(scenario_files()) if simulated(load(n)) is not None]
+SIMULATED = [n for n in sorted(scenario_files()) if envs.episode_scenario(load(n)) is not None]
 
 
 def test_every_task_that_simulates_has_a_scenario_here():
+    """Every task with an episode to step (a sweep's: its video row) has a shipped scenario stepped here."""
     tasks = {load(n).common.task for n in SIMULATED}
-    assert tasks == {"arm-targets", "arm-gain-sweep", "drive", "manipulate", "velocity", "torque"}
+    assert tasks == {"arm-targets", "arm-gain-sweep", "drive", "manipulate", "velocity", "torque", "example-hold"}
 
 
 @pytest.mark.parametrize("name", SIMULATED)
@@ -29,7 +30,7 @@ def test_random_actions_within_spec_for_one_second_without_warnings(name):
     np.testing.assert_array_equal(spec.maximum, model.actuator_ctrlrange[:, 1])
     ts = env.reset()
     assert ts.first() and set(ts.observation) == set(env.observation_spec())
-    for group in env.task.setup.episode.groups:
+    for group in env.task.built.episode.groups:
         assert f"{group}/qpos" in ts.observation and f"{group}/qvel" in ts.observation
     rng = np.random.default_rng(0)
     dt = env.control_timestep()
@@ -47,8 +48,8 @@ def test_random_actions_within_spec_for_one_second_without_warnings(name):
 def test_scripted_controller_through_the_environment_equals_run_scenario_to_the_bit(name, tmp_path):
     env = envs.load(name)
     ts, steps = envs.play_scripted(env)
-    assert steps == env.task.setup.episode.n_ticks
-    arrays = env.task.setup.logger.arrays()
+    assert steps == env.task.built.episode.n_ticks
+    arrays = env.task.built.logger.arrays()
     runner.execute(load(name), Path(tmp_path), video=False)
     ref = np.load(tmp_path / "trajectory.npz")
     for key in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl"):

@@ -277,14 +277,14 @@ def test_the_folder_deleted_mid_run_is_one_line(tmp_path, monkeypatch, capsys):
 
     from dezniro.tasks.arm import ArmTargetsTask
 
-    real = ArmTargetsTask.run
+    real = ArmTargetsTask.write_files
 
-    def run_then_vanish(self, scenario, ctx):
-        result = real(self, scenario, ctx)
-        shutil.rmtree(ctx.out_dir)
-        return result
+    def files_then_vanish(self, params, out_dir, outcome):  # the run has simulated; its folder goes
+        files = real(self, params, out_dir, outcome)
+        shutil.rmtree(out_dir)
+        return files
 
-    monkeypatch.setattr(ArmTargetsTask, "run", run_then_vanish)
+    monkeypatch.setattr(ArmTargetsTask, "write_files", files_then_vanish)
     assert cli.main(["arm-pid", "--out", str(tmp_path / "o"), "--no-video"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot write" in err[0]
@@ -344,7 +344,7 @@ def test_mink_without_a_solution_is_an_unreachable_pose(monkeypatch):
     from dezniro.tasks.manipulate import ManipulateTask
 
     with pytest.raises(UnreachablePose, match="no solution"):
-        ManipulateTask().setup(sc)
+        ManipulateTask().build(sc)
 
 
 def test_a_folder_that_cannot_be_made_is_one_line_naming_it(capsys):

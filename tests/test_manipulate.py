@@ -93,7 +93,7 @@ def test_grasps_hold_by_friction_alone():
     from dezniro.tasks.manipulate import ManipulateTask
 
     for name in ("brick-pass", "pick-place"):
-        model = ManipulateTask().setup(load(name)).episode.model
+        model = ManipulateTask().build(load(name)).episode.model
         assert model.neq == 0 and model.nmocap == 0
         assert model.opt.gravity[2] == pytest.approx(-9.81)
         assert "base/root" not in [model.joint(i).name for i in range(model.njnt)], "the base is fixed here"
@@ -118,7 +118,7 @@ def test_the_seed_moves_the_brick_at_reset_not_the_model():
     from dezniro.tasks.manipulate import ManipulateTask
 
     sc = load("brick-pass")
-    episode = ManipulateTask().setup(sc).episode
+    episode = ManipulateTask().build(sc).episode
     for seed in (0, 7):
         episode.reset(seed)
         expected, _ = start_pose(sc.params.bricks[0], seed)
@@ -128,7 +128,7 @@ def test_the_seed_moves_the_brick_at_reset_not_the_model():
 def test_two_arms_from_one_description():
     from dezniro.tasks.manipulate import ManipulateTask
 
-    model = ManipulateTask().setup(load("brick-pass")).episode.model
+    model = ManipulateTask().build(load("brick-pass")).episode.model
     names = [model.joint(i).name for i in range(model.njnt)]
     for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"):
         assert f"left/{j}" in names and f"right/{j}" in names

@@ -320,9 +320,9 @@ def test_every_planner_keeps_the_disc_clear_on_20_seeds(name):
     sc = load_task(name)
     margin = getattr(getattr(sc.params, "drive", None), "safety_margin_m", 0.0)
     for seed in range(20):
-        plan, original = make_plan(sc.params, sc.source, seed, margin)
-        assert plan.metrics["path_found"], (name, seed, plan.failure)
-        assert plan.metrics["min_clearance_m"] >= 0.0, (name, seed, plan.metrics["min_clearance_m"])
+        planned = make_plan(sc.params, sc.source, seed, margin)
+        assert planned.metrics.path_found, (name, seed, planned.plan.failure)
+        assert planned.metrics.min_clearance_m >= 0.0, (name, seed, planned.metrics.min_clearance_m)
 
 
 def test_lazy_prm_finds_the_checked_roadmaps_path():
@@ -332,10 +332,10 @@ def test_lazy_prm_finds_the_checked_roadmaps_path():
 
     checked, lazy = load_task("plan-prm"), load_task("plan-prm-lazy")
     for seed in range(5):
-        a, _ = make_plan(checked.params, checked.source, seed, 0.0)
-        b, _ = make_plan(lazy.params, lazy.source, seed, 0.0)
+        a = make_plan(checked.params, checked.source, seed, 0.0).plan
+        b = make_plan(lazy.params, lazy.source, seed, 0.0).plan
         assert np.allclose(a.path, b.path), seed
-        assert b.metrics["edges_checked"] < 0.01 * a.metrics["roadmap_edges"]
+        assert b.metrics.lazy.edges_checked < 0.01 * a.metrics.roadmap_edges
 
 
 def test_the_labs_pixel_check_lets_the_disc_overlap_an_obstacle():
@@ -343,8 +343,7 @@ def test_the_labs_pixel_check_lets_the_disc_overlap_an_obstacle():
     from dezniro.tasks.plan import make_plan
 
     sc = load_task("plan-prm-lab-pixels")
-    plan, _ = make_plan(sc.params, sc.source, 0, 0.0)
-    assert plan.metrics["min_clearance_m"] < 0.0
+    assert make_plan(sc.params, sc.source, 0, 0.0).metrics.min_clearance_m < 0.0
 
 
 def test_distance_field_is_exact_on_its_lattice_and_a_lower_bound_between():

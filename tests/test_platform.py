@@ -13,6 +13,7 @@ import pytest
 
 from dezniro.errors import OutputError
 from dezniro.paths import REPO_ROOT
+from dezniro.runner import run_task
 from dezniro.tasks import TASKS, load
 from dezniro.tasks.base import HEADLESS
 
@@ -32,6 +33,7 @@ KEYS = {
                "normal_force_mean_N"),
     "torque-sweep": ("wall-force-sweep", "duration_s=10.0", "rows.0.set=['force.phases.0.force_n=[0.0, -2.0, 0.0]']",
                      "row_1_release_speed_m_s"),
+    "example-hold": ("example-hold", "bricks=[]", "kp=[250.0, 250.0, 250.0]", "droop_max_rad"),
 }
 
 
@@ -57,11 +59,11 @@ def test_a_key_the_task_reads_takes_effect(task):
     sc, changed = load(name), load(name, [used])
     if hasattr(sc.params, "duration_s"):  # shorter where the metric is still measured
         short = {"arm-targets": None, "arm-gain-sweep": "duration_s=3.0", "drive": None,
-                 "manipulate": "duration_s=8.0", "velocity": None, "torque": None}[task]
+                 "manipulate": "duration_s=8.0", "velocity": None, "torque": None, "example-hold": None}[task]
         if short:
             sc, changed = load(name, [short]), load(name, [used, short])
-    before = TASKS[task].run(sc, HEADLESS).metrics[metric]
-    after = TASKS[task].run(changed, HEADLESS).metrics[metric]
+    before = run_task(TASKS[task], sc, HEADLESS).metrics[metric]
+    after = run_task(TASKS[task], changed, HEADLESS).metrics[metric]
     assert before is not None and after is not None and before != after, (metric, before, after)
 
 
@@ -190,13 +192,13 @@ def test_one_arm_holds_while_the_other_plays_its_steps(tmp_path):
     path.write_text(left_only.replace("duration_s = 32.0", "duration_s = 16.0"))
     sc = load(str(path))
     assert {s.arm for s in sc.params.steps} == {"left"}
-    setup = ManipulateTask().setup(sc)
+    setup = ManipulateTask().build(sc)
     arrays = simulate(setup, sc, HEADLESS)
     model = setup.episode.model
     right = [model.jnt_qposadr[model.joint(f"right/{j}").id] for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
     drift = np.abs(arrays["qpos"][:, right] - arrays["qpos"][0, right]).max()
     assert drift < 2e-3, drift
-    metrics = ManipulateTask().measure(sc, setup, arrays)
+    metrics = ManipulateTask().measure(sc.params, setup.state, arrays).metrics.flat()
     assert metrics["landings"] == 1 and metrics["drops"] == 0
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
@@ -329,15 +331,15 @@ def test_the_physics_table_overrides_the_scene_and_keeps_the_rest(name):
     sc = load(name)
     task = simulated(sc)
     assert task is not None
-    own = task.setup(sc).episode.model.opt
+    own = task.build(sc).episode.model.opt
     dt = sc.params.control_dt_s / 2
     changed = load(name, [f"physics.timestep_s={dt!r}", "physics.integrator='implicit'", "physics.cone='pyramidal'",
                           "physics.gravity_m_s2=1.62", "physics.sleep=true", "physics.solver_iterations=7"])
-    opt = task.setup(changed).episode.model.opt
+    opt = task.build(changed).episode.model.opt
     assert opt.timestep == dt and opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICIT
     assert opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and opt.iterations == 7
     assert opt.gravity.tolist() == [0.0, 0.0, -1.62] and opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
-    kept = task.setup(load(name, ["physics.solver_iterations=7"])).episode.model.opt
+    kept = task.build(load(name, ["physics.solver_iterations=7"])).episode.model.opt
     assert (kept.timestep, kept.integrator, kept.cone, kept.gravity.tolist(), kept.enableflags) == (
         own.timestep, own.integrator, own.cone, own.gravity.tolist(), own.enableflags)
     with pytest.raises(Exception, match=r"key 'physics.timestep_s'.*s\b"):

@@ -170,10 +170,10 @@ def test_a_folder_of_runs_lists_them_in_its_report(runs, tmp_path):
 def test_interrupted_run_has_a_report_with_the_reason(tmp_path, monkeypatch):
     from dezniro.tasks.arm import ArmTargetsTask
 
-    def interrupted(self, scenario, ctx):
+    def interrupted(self, params, state, log, baselines=()):  # Ctrl-C while the run is measured
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ArmTargetsTask, "run", interrupted)
+    monkeypatch.setattr(ArmTargetsTask, "measure", interrupted)
     report = runner.execute(load("arm-pid"), tmp_path, video=False)
     assert report.exit_code == runner.EXIT_INTERRUPTED
     assert "interrupted by the user" in parse(tmp_path / "report.html").verdict

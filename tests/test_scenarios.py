@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from dezniro import runner
-from dezniro.scenario import scenario_files, with_duration
-from dezniro.tasks import load, task_of
+from dezniro.scenario import scenario_files
+from dezniro.tasks import load, task_of, with_duration
 
 NAMES = sorted(scenario_files())
 
@@ -36,7 +36,7 @@ def test_scenario_meets_its_criteria(name, tmp_path):
     assert report.exit_code == (0 if metrics["success"] else 1)
     # Every metric written is one the task declares (criteria are checked against the declaration at load).
     header = {"scenario", "seed", "task", "success", "reason", "diverged", "interrupted"}
-    undeclared = set(metrics) - header - task_of(sc).metric_names(sc)
+    undeclared = {k for k in set(metrics) - header if not task_of(sc).reports(k)}
     assert not undeclared, undeclared
 
 

@@ -165,7 +165,7 @@ def test_a_driving_robot_stands_on_the_floor_with_all_its_weight():
     whole robot (it took the arms' 40 kg off the floor). In the arena nothing is compensated, and the floor's
     normal forces at rest carry the robot's whole weight (independent: its mass times g)."""
     sc = load("drive-prm")
-    setup = DriveTask().setup(sc)
+    setup = DriveTask().build(sc)
     setup.episode.reset(0)
     m, d = setup.episode.model, setup.episode.data
     assert not m.body_gravcomp.any()
@@ -185,7 +185,7 @@ def test_the_tucked_robot_fits_the_disc_the_planner_dilates_for():
     """drive-prm plans for a 1.0 m disc: with the arms tucked, no collision geom of DE NIRO reaches beyond
     the chassis' 0.5 m radius (checked on each geom's exact shape)."""
     sc = load("drive-prm")
-    setup = DriveTask().setup(sc)
+    setup = DriveTask().build(sc)
     setup.episode.reset(0)
     m, d = setup.episode.model, setup.episode.data
     centre = d.site("base/center").xpos[:2]

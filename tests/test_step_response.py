@@ -129,7 +129,12 @@ def test_a_pd_loop_only_loses_energy_and_a_diverging_row_is_a_result(tmp_path, m
     it diverges, and the sweep records that as the row's result (unstable, when) instead of crashing."""
     from dezniro.scenes import asset
     from dezniro.tasks import load
-    from dezniro.tasks.gain_sweep import _run_row, row_scenario
+    from dezniro.tasks.arm import ArmTargetsTask
+    from dezniro.tasks.base import run_row
+    from dezniro.tasks.gain_sweep import row_arrays, row_scenario
+
+    def _run_row(sc):  # one row as the runner runs it, and its arrays as the sweep measures them
+        return row_arrays(sc, run_row(ArmTargetsTask(), sc))
 
     sweep = load("arm-gain-sweep", ["duration_s=3.0"])
     row = sweep.params.sweep.rows[7]

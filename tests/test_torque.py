@@ -1,6 +1,7 @@
 """Torque control of one arm: the force law against MuJoCo, the wall, the sponge's metrics, the lab's
 findings, and bad input."""
 
+import dataclasses
 import json
 import re
 import subprocess
@@ -15,6 +16,7 @@ from dezniro.control.force import ForceGains, ForcePhase, TorqueArm
 from dezniro.control.sequence import Timeline
 from dezniro.paths import SCENARIOS_DIR
 from dezniro.robots.denir import DenirConfig, arm_qpos, joint_dof_indices, joint_qpos_indices
+from dezniro.runner import run_task
 from dezniro.scenes import table
 from dezniro.scenes.objects import ObjectsConfig, WallConfig, wall_bricks
 from dezniro.tasks import load
@@ -135,11 +137,17 @@ def test_coverage_of_a_known_patch():
 
 
 def test_verdicts_from_metrics():
-    assert mujoco_verdict({"wall_hit": False}, 0.3, 0.05) == "misses"
-    assert mujoco_verdict({"wall_hit": True, "knocked_fraction": 0.2, "first_touch_height_m": 0.27}, 0.3, 0.05) \
+    from dezniro.tasks.torque_sweep import ThrowRowMetrics
+
+    def row(**given):
+        fields = dict.fromkeys(f.name for f in dataclasses.fields(ThrowRowMetrics))
+        return ThrowRowMetrics(**{**fields, **given})
+
+    assert mujoco_verdict(row(wall_hit=False), 0.3, 0.05) == "misses"
+    assert mujoco_verdict(row(wall_hit=True, knocked_fraction=0.2, first_touch_height_m=0.27), 0.3, 0.05) \
         == "hits the top"
-    assert mujoco_verdict({"wall_hit": True, "knocked_fraction": 0.2, "first_touch_height_m": 0.1}, 0.3, 0.05) == "hits"
-    assert mujoco_verdict({"wall_hit": True, "knocked_fraction": 0.6, "first_touch_height_m": 0.1}, 0.3, 0.05) \
+    assert mujoco_verdict(row(wall_hit=True, knocked_fraction=0.2, first_touch_height_m=0.1), 0.3, 0.05) == "hits"
+    assert mujoco_verdict(row(wall_hit=True, knocked_fraction=0.6, first_touch_height_m=0.1), 0.3, 0.05) \
         == "knocks most"
 
 
@@ -147,9 +155,9 @@ def test_verdicts_from_metrics():
 def wall_run():
     sc = load("wall-demolish")
     task = TorqueTask()
-    setup = task.setup(sc)
+    setup = task.build(sc)
     arrays = simulate(setup, sc, HEADLESS)
-    return sc, setup, arrays, task.measure(sc, setup, arrays)
+    return sc, setup, arrays, task.measure(sc.params, setup.state, arrays).metrics.flat()
 
 
 def test_the_throw_from_the_physics(wall_run):
@@ -189,7 +197,8 @@ def test_contact_positions_are_the_simulations(wall_run):
 
 @pytest.fixture(scope="module")
 def wipes():
-    return {name: TorqueTask().run(load(name), HEADLESS).metrics for name in ("table-wipe", "table-wipe-no-omega")}
+    return {name: run_task(TorqueTask(), load(name), HEADLESS).metrics
+            for name in ("table-wipe", "table-wipe-no-omega")}
 
 
 def test_the_sponge_presses_with_the_labs_force(wipes):
@@ -253,9 +262,9 @@ def test_the_labs_scaled_gravity_without_compensation():
     """The lab's way: gravity 0.01 m/s² and no τ_g term. The arm still picks and presses (the weights it would
     have to carry are a thousandth), and the table then carries the lab's 15 N alone."""
     sc = load("table-wipe", ["physics.gravity_m_s2=0.01", "force.compensate=false"])
-    setup = TorqueTask().setup(sc)
+    setup = TorqueTask().build(sc)
     assert setup.episode.model.opt.gravity[2] == pytest.approx(-0.01)
-    m = TorqueTask().run(sc, HEADLESS).metrics
+    m = run_task(TorqueTask(), sc, HEADLESS).metrics
     assert 14.5 < m["normal_force_mean_N"] < 15.5 and m["coverage_fraction"] > 0.9 and m["sponge_held_at_end"]
 
 
@@ -278,14 +287,14 @@ def test_the_labs_omega_damping_is_unstable_at_500_hz_and_ours_is_not():
     """Why table-wipe uses 30 N·m·s/rad about x where the lab's law says 120: at the wiping pose, 120 puts
     the discrete damping's eigenvalue above 2 (table-wipe-lab-damping shows the motors chattering)."""
     sc = load("table-wipe")
-    setup = TorqueTask().setup(sc)
+    setup = TorqueTask().build(sc)
     ep = setup.episode
     ep.reset(0)
     setup.controller.reset(ep.model, ep.data)
     ep.run_ticks(setup.controller, int(7.0 / 0.002))  # mid-stroke
     assert setup.controller.controllers["left_arm"].stage == "force"
     assert damping_eigenvalue(ep.model, ep.data, 120.0) > 2.0 > 1.0 > damping_eigenvalue(ep.model, ep.data, 30.0)
-    lab = TorqueTask().run(load("table-wipe-lab-damping"), HEADLESS).metrics
+    lab = run_task(TorqueTask(), load("table-wipe-lab-damping"), HEADLESS).metrics
     assert lab["saturated_fraction"] > 0.2 and lab["sponge_tilt_max_deg"] > 20.0
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from dezniro.paths import SCENARIOS_DIR
+from dezniro.runner import run_task
 from dezniro.tasks import load
 from dezniro.tasks.base import HEADLESS
 from dezniro.tasks.velocity import VelocityTask
@@ -57,11 +58,11 @@ def test_speed_limits_clamp_and_are_counted():
     limits (never beyond) and the clamped ticks counted."""
     sc = load("velocity-circle", ["reference.circle_s=0.4", "duration_s=4.0"])
     task = VelocityTask()
-    setup = task.setup(sc)
+    setup = task.build(sc)
     from dezniro.tasks.base import simulate
 
     arrays = simulate(setup, sc, HEADLESS)
-    m = task.measure(sc, setup, arrays)
+    m = task.measure(sc.params, setup.state, arrays).metrics.flat()
     model = setup.episode.model
     acts = [model.actuator(a).id for a in setup.episode.groups["left_arm"]]
     limits = np.abs(model.actuator_ctrlrange[acts]).min(axis=1)
@@ -73,7 +74,7 @@ def test_speed_limits_clamp_and_are_counted():
 def test_controllers_only_read_the_state(name):
     """A controller call leaves MjData exactly as it found it."""
     sc = load(name)
-    setup = VelocityTask().setup(sc)
+    setup = VelocityTask().build(sc)
     ep = setup.episode
     ep.reset()
     setup.controller.reset(ep.model, ep.data)
@@ -88,14 +89,14 @@ def test_controllers_only_read_the_state(name):
 def test_the_null_space_is_why_the_hand_holds():
     """The same elbow escape with and without the projector: the elbow gets away in both, the hand stays put
     only with it (the lab's point, measured)."""
-    with_n = VelocityTask().run(load("velocity-elbow-avoid"), HEADLESS).metrics
-    without = VelocityTask().run(load("velocity-elbow-no-projection"), HEADLESS).metrics
+    with_n = run_task(VelocityTask(), load("velocity-elbow-avoid"), HEADLESS).metrics
+    without = run_task(VelocityTask(), load("velocity-elbow-no-projection"), HEADLESS).metrics
     assert with_n["elbow_clearance_gain_m"] > 0.05 and without["elbow_clearance_gain_m"] > 0.05
     assert with_n["hand_moved_mm"] < 1.0 < 10 * with_n["hand_moved_mm"] < without["hand_moved_mm"]
 
 
 def test_the_other_arm_holds_still():
-    m = VelocityTask().run(load("velocity-circle"), HEADLESS).metrics
+    m = run_task(VelocityTask(), load("velocity-circle"), HEADLESS).metrics
     assert m["other_arm_drift_m"] < 1e-4
 
 
@@ -111,8 +112,9 @@ def test_the_5_ms_discrete_step_gives_the_2_ms_results(name):
     and the ticks spent at a joint limit's margin (within 5 %; pick-behind's 407 are 390)."""
     sc = load(name)
     assert (sc.params.physics.timestep_s, sc.params.physics.integrator) == (0.005, "discrete")
-    fine = VelocityTask().run(load(name, ["physics.timestep_s=0.002", "physics.integrator='implicitfast'"]), HEADLESS)
-    coarse = VelocityTask().run(sc, HEADLESS)
+    fine = run_task(VelocityTask(), load(name, ["physics.timestep_s=0.002", "physics.integrator='implicitfast'"]),
+                    HEADLESS)
+    coarse = run_task(VelocityTask(), sc, HEADLESS)
     a, b = fine.metrics, coarse.metrics
     assert a.keys() == b.keys()
     compared = 0

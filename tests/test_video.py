@@ -5,7 +5,6 @@ import subprocess
 import imageio.v3 as iio
 import imageio_ffmpeg
 import numpy as np
-import pytest
 
 from dezniro import runner
 from dezniro.tasks import load

@@ -203,7 +203,7 @@ def test_replay_shows_exactly_the_logged_states(run_folder):
 def test_live_view_only_reads_the_simulation_and_waits_while_paused():
     sc = load("arm-pid")
     task = simulated(sc)
-    plain = simulate(task.setup(sc), sc, HEADLESS)
+    plain = simulate(task.build(sc), sc, HEADLESS)
     screens: list[FakeScreen] = []
 
     def make(model):
@@ -215,7 +215,7 @@ def test_live_view_only_reads_the_simulation_and_waits_while_paused():
     live._clock = iter(np.arange(0, 1000, 0.02)).__next__  # a frame is due at every tick
     slept: list[float] = []
     live._sleep = slept.append
-    watched = simulate(task.setup(sc), sc, RunContext(out_dir=None, video=False, live=live))
+    watched = simulate(task.build(sc), sc, RunContext(out_dir=None, video=False, live=live))
     for key in ("qpos", "qvel", "ctrl"):
         assert np.array_equal(plain[key], watched[key]), f"{key}: watching changed the run"
     screen = screens[0]
@@ -224,7 +224,7 @@ def test_live_view_only_reads_the_simulation_and_waits_while_paused():
     assert frames <= {q.tobytes() for q in plain["qpos"]}, "every state shown is one the run had"
     # paused for 20 shows: the reset's and the first tick's, then 18 waits of a frame each
     assert slept.count(1.0 / 60.0) == 18, "it waited while paused"
-    assert screen.data is not screen.model and screen.model is not task.setup(sc).episode.model
+    assert screen.data is not screen.model and screen.model is not task.build(sc).episode.model
 
 
 def test_replay_refuses_a_folder_that_is_not_a_run(tmp_path, run_folder):

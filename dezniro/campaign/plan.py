@@ -165,7 +165,7 @@ def make_plan(name_or_path: str, grid: Sequence[str] = (), seeds: str | None = N
         for seed in seed_list if seed_list is not None else (None,):
             overrides = [*common, *point_overrides] + ([f"seed={seed}"] if seed is not None else [])
             runs.append(Run(len(runs), tuple(zip(keys, point)), seed, tuple(overrides)))
-    if metric is not None and metric not in tasks.task_of(scenario).metric_names(scenario):
+    if metric is not None and not tasks.task_of(scenario).reports(metric):
         raise ScenarioError(f"--metric {metric}: not a metric of task '{scenario.common.task}'")
     if metric is None and scenario.common.success:
         metric = scenario.common.success[0].metric

@@ -29,7 +29,6 @@ from dezniro.paths import SCENARIOS_DIR
 from dezniro.report import write_index, write_report
 from dezniro.report.html import fmt_value
 from dezniro.scenario.files import find
-from dezniro.tasks.base import HEADLESS
 from dezniro.workers.backends import Backend
 
 TUNINGS_DIR = SCENARIOS_DIR / "tuning"
@@ -86,8 +85,7 @@ class Objective:
         return out
 
     def metrics(self, x: Sequence[float]) -> dict[str, Any]:
-        scenario = tasks.load(self.base, self.overrides(x))
-        return dict(tasks.task_of(scenario).run(scenario, HEADLESS).metrics)
+        return runner.evaluate(tasks.load(self.base, self.overrides(x)))
 
     def score(self, metrics: dict[str, Any]) -> float:
         value = metrics.get(self.metric)
@@ -146,9 +144,9 @@ def make_objective(spec: TuneSpec) -> tuple[Objective, list[tuple[float, float]]
         bounds += list(pairs) * max(1, size) if len(pairs) == 1 else list(pairs)
     scenario = tasks.load(spec.base, objective.overrides([lo for lo, _ in bounds]))
     tasks.load(spec.base, objective.overrides([hi for _, hi in bounds]))
-    names = tasks.task_of(scenario).metric_names(scenario)
+    task = tasks.task_of(scenario)
     for metric in [spec.metric, *(c.metric for c in spec.constraints)]:
-        if metric not in names:
+        if not task.reports(metric):
             raise ScenarioError(f"metric {metric!r}: not a metric of {spec.base} (task '{scenario.common.task}')")
     return objective, bounds
 
@@ -184,7 +182,7 @@ def read_tuning(path: Path) -> TuneSpec:
     try:
         keys = tuple(data["params"])
         bounds = tuple(_ranges(data["bounds"][k], f"{path}: key 'bounds.{k}'") for k in keys)
-        return TuneSpec(name=path.stem, base=data["base"], keys=keys, bounds=bounds,  # type: ignore[arg-type]
+        return TuneSpec(name=path.stem, base=data["base"], keys=keys, bounds=bounds,
                         metric=data["objective"],
                         constraints=tuple(parse_constraint(c) for c in data.get("constraints", [])),
                         maxiter=int(data.get("maxiter", 20)), popsize=int(data.get("popsize", 8)),

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 from dezniro.control.sequence import StepConfig
+
+Side = Literal["left", "right"]
 
 
 @dataclass
@@ -23,7 +26,7 @@ class Script:
 
     _steps: list[StepConfig] = field(default_factory=list)
 
-    def arm(self, side: str) -> ArmScript:
+    def arm(self, side: Side) -> ArmScript:
         """Commands for one arm, ``"left"`` or ``"right"``."""
         if side not in ("left", "right"):
             raise ValueError(f"unknown arm '{side}'; valid: left, right")
@@ -40,7 +43,7 @@ class ArmScript:
     """One arm's commands, appended to the script in call order."""
 
     script: Script
-    side: str
+    side: Side
 
     def servo_to_pose(
         self, xyz: Sequence[float], rpy: Sequence[float], move_s: float = 2.0, with_previous: bool = False,
@@ -49,13 +52,13 @@ class ArmScript:
         """Move the TCP to ``xyz`` [m] with orientation ``rpy`` = (roll, pitch, yaw) [rad]."""
         x, y, z = (float(v) for v in xyz)
         roll, pitch, yaw = (float(v) for v in rpy)
-        self.script._steps.append(StepConfig(arm=self.side, xyz_m=(x, y, z), rpy=(roll, pitch, yaw),  # type: ignore[arg-type]
+        self.script._steps.append(StepConfig(arm=self.side, xyz_m=(x, y, z), rpy=(roll, pitch, yaw),
                                              move_s=move_s, with_previous=with_previous, label=label))
 
     def gripper_open(self, wait_s: float = 0.8) -> None:
         """Open the gripper and wait for it."""
-        self.script._steps.append(StepConfig(arm=self.side, gripper="open", wait_s=wait_s))  # type: ignore[arg-type]
+        self.script._steps.append(StepConfig(arm=self.side, gripper="open", wait_s=wait_s))
 
     def gripper_close(self, wait_s: float = 1.0) -> None:
         """Close the gripper (force-limited) and wait for it."""
-        self.script._steps.append(StepConfig(arm=self.side, gripper="close", wait_s=wait_s))  # type: ignore[arg-type]
+        self.script._steps.append(StepConfig(arm=self.side, gripper="close", wait_s=wait_s))

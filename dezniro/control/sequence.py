@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from dezniro.kinematics.euler import rotation_from_rpy, rpy_from_rotation
 from dezniro.errors import UnreachablePose
+from dezniro.kinematics.euler import rotation_from_rpy, rpy_from_rotation
 from dezniro.kinematics.ik import ArmIk
 from dezniro.robots.denir import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
 
@@ -72,6 +72,8 @@ class Move:
     t1: float
     s: NDArray[np.float64]
     q: NDArray[np.float64]  # (k, 7)
+    _slopes: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _breaks: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # per segment, made once: the joint slope dq/ds, and the breakpoints as floats for bisect
@@ -85,9 +87,9 @@ class Move:
         s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
         ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
         dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
-        breaks: list[float] = self._breaks  # type: ignore[attr-defined]
+        breaks = self._breaks
         k = max(min(bisect.bisect_right(breaks, s) - 1, len(breaks) - 2), 0)
-        slope = self._slopes[k]  # type: ignore[attr-defined]
+        slope = self._slopes[k]
         q = self.q[k] + slope * (s - breaks[k])
         return q, slope * ds, slope * dds
 

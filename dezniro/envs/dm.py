@@ -36,14 +36,15 @@ from dm_control.rl import control
 from dm_env import specs
 
 from dezniro.errors import ScenarioError
+from dezniro.metrics.record import Scalar
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode
 from dezniro.tasks import load as load_scenario
-from dezniro.tasks import simulated
-from dezniro.tasks.base import Metrics, Setup, SimulatedTask
+from dezniro.tasks import task_of
+from dezniro.tasks.base import Built, Ended, SimulatedTask, SweepTask, run_baselines
 
 
-class EpisodePhysics(Physics):  # type: ignore[misc]
+class EpisodePhysics(Physics):  # type: ignore[misc]  # dm_control ships no types: its Physics is Any to mypy
     """dm_control's Physics stepped as its episode integrates (``mj_step2``, the observers' ``solved``,
     ``mj_step`` for the rest, ``mj_step1``), without the per-step warning context: the episode checks the
     state every 50 ticks and at the end, as the run loop does, and raises SimulationDiverged (the check costs
@@ -64,24 +65,25 @@ class EpisodePhysics(Physics):  # type: ignore[misc]
         self.episode.integrate(nstep)
 
 
-class EpisodeTask(control.Task):  # type: ignore[misc]
+class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no types: control.Task is Any
     """A scenario's episode as a dm_control task (see the module docstring)."""
 
-    def __init__(self, scenario: Scenario[Any], task: SimulatedTask[Any], setup: Setup, seed: int = 0) -> None:
+    def __init__(self, scenario: Scenario[Any], task: SimulatedTask[Any, Any, Any], built: Built[Any],
+                 seed: int = 0) -> None:
         self.scenario = scenario
         self.task = task
-        self.setup = setup
+        self.built = built
         self.seed = seed
-        self.metrics: Metrics | None = None
-        self.episode = setup.episode  # replaced at each reset by the episode over the Physics' data
-        model = setup.episode.model
-        self._groups = setup.episode.groups
+        self.metrics: dict[str, Scalar] | None = None
+        self.episode = built.episode  # replaced at each reset by the episode over the Physics' data
+        model = built.episode.model
+        self._groups = built.episode.groups
         self._act_ids = {g: [model.actuator(a).id for a in acts] for g, acts in self._groups.items()}
         self._qadr = {g: np.array([model.jnt_qposadr[model.actuator_trnid[a][0]] for a in ids], dtype=np.intp)
                       for g, ids in self._act_ids.items()}
         self._dadr = {g: np.array([model.jnt_dofadr[model.actuator_trnid[a][0]] for a in ids], dtype=np.intp)
                       for g, ids in self._act_ids.items()}
-        self._sites = [(name, model.site(name).id) for name in setup.logger.site_names]
+        self._sites = [(name, model.site(name).id) for name in built.logger.site_names]
         names = [""] * model.nu
         for g, ids in self._act_ids.items():
             for a in ids:
@@ -93,7 +95,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
 
     def initialize_episode(self, physics: Physics) -> None:
         self.metrics = None
-        episode = self.setup.episode.on(physics.data.ptr)
+        episode = self.built.episode.on(physics.data.ptr)
         episode.reset(self.seed)
         physics.episode = self.episode = episode
         data = episode.data
@@ -108,8 +110,9 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
     def after_step(self, physics: Physics) -> None:
         if self.episode.done:
             self.episode.finish()
-            arrays = self.setup.logger.arrays()
-            self.metrics = self.task.measure(self.scenario, self.setup, arrays)
+            log = self.built.logger.arrays()
+            baselines = run_baselines(self.task, self.built)
+            self.metrics = self.task.measure(self.scenario.params, self.built.state, log, baselines).metrics.flat()
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         return self._action_spec
@@ -131,15 +134,28 @@ class EpisodeTask(control.Task):  # type: ignore[misc]
             (k, specs.Array(v.shape, v.dtype, name=k)) for k, v in self.get_observation(physics).items())
 
 
+def episode_scenario(scenario: Scenario[Any]) -> tuple[SimulatedTask[Any, Any, Any], Scenario[Any]] | None:
+    """The simulating task and scenario an environment steps: the scenario's own, or a sweep's video row (a
+    sweep is many episodes; its environment steps the one its video shows); None for a task without physics."""
+    task = task_of(scenario)
+    if isinstance(task, SweepTask):
+        row = task.video_row(scenario)
+        return (task.row_task, row) if row is not None else None
+    return (task, scenario) if isinstance(task, SimulatedTask) else None
+
+
 def make(scenario: Scenario[Any], seed: int | None = None) -> control.Environment:
     """The environment of a loaded scenario (its seed unless another is given)."""
-    task = simulated(scenario)
-    if task is None:
+    found = episode_scenario(scenario)
+    if found is None:
         raise ScenarioError(f"{scenario.source}: task '{scenario.common.task}' does not simulate: no environment")
-    setup = task.setup(scenario)
-    physics = EpisodePhysics.from_model(WrappedModel(setup.episode.model))
-    episode_task = EpisodeTask(scenario, task, setup, scenario.seed if seed is None else seed)
-    return control.Environment(physics, episode_task, n_sub_steps=setup.episode.substeps, legacy_step=True)
+    task, scenario = found
+    built = task.build(scenario)
+    if isinstance(built, Ended):
+        raise ScenarioError(f"{scenario.source}: nothing to step: {built.measured.hint}")
+    physics = EpisodePhysics.from_model(WrappedModel(built.episode.model))
+    episode_task = EpisodeTask(scenario, task, built, scenario.seed if seed is None else seed)
+    return control.Environment(physics, episode_task, n_sub_steps=built.episode.substeps, legacy_step=True)
 
 
 def load(name_or_path: str, overrides: Sequence[str] = (), seed: int | None = None) -> control.Environment:
@@ -152,7 +168,7 @@ def play_scripted(env: control.Environment) -> tuple[dm_env.TimeStep, int]:
     returns the last TimeStep and the number of steps."""
     task: EpisodeTask = env.task
     ts = env.reset()
-    controller, data = task.setup.controller, task.episode.data
+    controller, data = task.built.controller, task.episode.data
     controller.reset(task.episode.model, data)
     steps = 0
     while not ts.last():

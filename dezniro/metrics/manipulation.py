@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.metrics.record import MetricsRecord, family
+
 # Contact flicker: a hold, or the table support, may blink for a few ticks; shorter gaps do not count.
 UNSUPPORTED_GRACE_S = 0.05
 LIFT_M = 0.01  # the object counts as lifted once 1 cm above where it rested
@@ -58,8 +60,37 @@ def held(arrays: Mapping[str, NDArray[Any]], probes: Probes, side: str) -> NDArr
     return flags
 
 
+@dataclass(frozen=True)
+class Handover(MetricsRecord):
+    """A pass between two grippers: how long both held the object [s], whether the second holds it at the end,
+    and whether the first touched it after letting go (None: they never both held it)."""
+
+    both_held_s: float
+    holds_at_end: Mapping[str, bool] = family("{}_holds_at_end")
+    touches_after_handover: Mapping[str, bool | None] = family("{}_touches_after_handover")
+
+
+@dataclass(frozen=True)
+class ObjectMotion(MetricsRecord):
+    """Where the object ends against the target (on the table plane) [m], its tilt from upright, its lifts,
+    landings (put down while held) and drops, the time it was neither held nor supported [s], whether it
+    touched the floor, the run's duration [s], and the hand-over when two grippers take part."""
+
+    brick_target_error_m: float
+    brick_tilt_deg: float
+    brick_upside_down: bool
+    brick_final_z_m: float
+    lifts: int
+    landings: int
+    drops: int
+    unsupported_s: float
+    brick_touched_floor: bool
+    duration_s: float
+    handover: Handover | None = None
+
+
 def measure(arrays: Mapping[str, NDArray[Any]], probes: Probes, target_xy_m: Sequence[float],
-            dt: float) -> dict[str, float | int | bool | None]:
+            dt: float) -> ObjectMotion:
     """Where the object ends against the target, its lifts, landings and drops, and the hand-over."""
     grace = max(1, round(UNSUPPORTED_GRACE_S / dt))
     sides = list(probes.grippers)
@@ -85,29 +116,28 @@ def measure(arrays: Mapping[str, NDArray[Any]], probes: Probes, target_xy_m: Seq
     up = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
     # Upright: the object's long (z) axis vertical, whichever end is down (the pass turns it end over end).
     tilt = math.degrees(math.acos(min(1.0, abs(float(up[2])))))
-    metrics: dict[str, float | int | bool | None] = {
-        "brick_target_error_m": float(np.linalg.norm(pos[-1, :2] - np.asarray(target_xy_m, dtype=float))),
-        "brick_tilt_deg": tilt,
-        "brick_upside_down": bool(up[2] < 0),
-        "brick_final_z_m": float(pos[-1, 2]),
-        "lifts": lifts,
-        "landings": landings,
-        "drops": drops,
-        "unsupported_s": float(unsupported.sum() * dt),
-        "brick_touched_floor": bool((arrays["contacts/object_floor"] > 0).any()),
-        "duration_s": round(float(arrays["time"][-1]), 9),
-    }
+    handover = None
     if len(sides) == 2:
         first, second = sides
         both = holds[first] & holds[second]
-        metrics["both_held_s"] = float(both.sum() * dt)
-        metrics[f"{second}_holds_at_end"] = bool(holds[second][-1])
+        touches: bool | None = None
         if both.any():
             last_both = int(np.flatnonzero(both)[-1])
             touch = np.zeros(len(both), dtype=bool)
             for k in range(len(probes.grippers[first])):
                 touch |= arrays[f"contacts/{first}_pad{k}"] > 0
-            metrics[f"{first}_touches_after_handover"] = bool(touch[last_both + grace + 1:].any())
-        else:
-            metrics[f"{first}_touches_after_handover"] = None
-    return metrics
+            touches = bool(touch[last_both + grace + 1:].any())
+        handover = Handover(float(both.sum() * dt), {second: bool(holds[second][-1])}, {first: touches})
+    return ObjectMotion(
+        brick_target_error_m=float(np.linalg.norm(pos[-1, :2] - np.asarray(target_xy_m, dtype=float))),
+        brick_tilt_deg=tilt,
+        brick_upside_down=bool(up[2] < 0),
+        brick_final_z_m=float(pos[-1, 2]),
+        lifts=lifts,
+        landings=landings,
+        drops=drops,
+        unsupported_s=float(unsupported.sum() * dt),
+        brick_touched_floor=bool((arrays["contacts/object_floor"] > 0).any()),
+        duration_s=round(float(arrays["time"][-1]), 9),
+        handover=handover,
+    )

@@ -45,7 +45,7 @@ ENERGY_GROWTH = 0.10
 
 # The classes a gain row is judged in, from the lab's words (its tables' verdicts) and from MuJoCo's measures.
 RowClass = Literal["unstable", "oscillatory", "underdamped", "insufficient torque", "droops", "slow", "good"]
-ROW_CLASSES: tuple[str, ...] = get_args(RowClass)
+ROW_CLASSES: tuple[RowClass, ...] = get_args(RowClass)
 
 
 @dataclass(frozen=True)
@@ -198,4 +198,4 @@ def row_classes(
             found.add("slow")
     if not found:
         return ("good",)
-    return tuple(c for c in ROW_CLASSES if c in found)  # type: ignore[misc]
+    return tuple(c for c in ROW_CLASSES if c in found)

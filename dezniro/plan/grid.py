@@ -59,7 +59,8 @@ class OccupancyMap:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.occupied.shape  # type: ignore[return-value]
+        ny, nx = self.occupied.shape
+        return int(ny), int(nx)
 
     @property
     def extent_m(self) -> tuple[float, float, float, float]:

@@ -8,7 +8,7 @@ never branches on the kind.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -16,13 +16,81 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.metrics.record import MetricsRecord, family
 from dezniro.plan import potential, prm, rrt
 from dezniro.plan.grid import Checker, OccupancyMap
 from dezniro.plan.paths import path_length
 from dezniro.plan.reference import reference_path
 
 Vec2 = tuple[float, float]
-PlanMetrics = dict[str, float | int | bool | str | None]
+
+
+@dataclass(frozen=True)
+class WaypointSetMetrics(MetricsRecord):
+    """One hand waypoint set: its length [m] and whether it is collision-free."""
+
+    length_m: float
+    valid: bool
+
+
+@dataclass(frozen=True)
+class WaypointsMetrics(MetricsRecord):
+    """The hand waypoints: every set's (``set_1_length_m``, ``set_1_valid``, ...)."""
+
+    sets: Mapping[str, WaypointSetMetrics] = family("set_{}_")
+
+
+@dataclass(frozen=True)
+class PotentialMetrics(MetricsRecord):
+    """The potential field's descent: its steps, where it ended [m], and how (goal, stalled, collision,
+    step_limit)."""
+
+    steps: int
+    end_x_m: float
+    end_y_m: float
+    outcome: str
+
+
+@dataclass(frozen=True)
+class LazyMetrics(MetricsRecord):
+    """Lazy PRM's work: the edges it checked and the searches it ran."""
+
+    edges_checked: int
+    searches: int
+
+
+@dataclass(frozen=True)
+class PrmMetrics(MetricsRecord):
+    """PRM's samples drawn and accepted, and its roadmap's nodes and edges (Lazy PRM's work too)."""
+
+    samples_drawn: int
+    samples_accepted: int
+    roadmap_nodes: int
+    roadmap_edges: int
+    lazy: LazyMetrics | None = None
+
+
+@dataclass(frozen=True)
+class RrtMetrics(MetricsRecord):
+    """RRT-Connect's iterations and the two trees' nodes."""
+
+    iterations: int
+    tree_nodes: int
+
+
+@dataclass(frozen=True)
+class NoPlannerMetrics(MetricsRecord):
+    """A planner with no measures of its own (the reference)."""
+
+
+@dataclass(frozen=True)
+class PathFileMetrics(MetricsRecord):
+    """A path read from a file: whether it is collision-free on this map and robot."""
+
+    file_path_valid: bool
+
+
+PlannerMetrics = WaypointsMetrics | PotentialMetrics | PrmMetrics | RrtMetrics | NoPlannerMetrics | PathFileMetrics
 
 
 @dataclass(frozen=True)
@@ -34,15 +102,29 @@ class Space:
     checker: Checker
 
 
+@dataclass(frozen=True)
+class Figure:
+    """What a planner's figure draws beside the path: PRM's samples and roadmap, RRT-Connect's trees, the
+    potential field and its descent, and the path before smoothing (None where a planner has none)."""
+
+    samples: prm.Samples | None = None
+    roadmap: prm.Roadmap | None = None
+    trees: tuple[tuple[NDArray[np.float64], NDArray[np.intp]], ...] | None = None
+    potential_field: potential.PotentialField | None = None
+    trajectory: NDArray[np.float64] | None = None
+    raw_path: NDArray[np.float64] | None = None
+
+
 @dataclass
 class Plan:
-    """A planner's output and what the plots need."""
+    """A planner's output: the path (empty if none), its measures, why it failed and what to change, and its
+    figure."""
 
     path: NDArray[np.float64]
-    metrics: PlanMetrics
+    metrics: PlannerMetrics
     failure: str | None = None
     hint: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
+    figure: Figure = field(default_factory=lambda: Figure())
 
 
 @dataclass(frozen=True)
@@ -115,19 +197,18 @@ PlanFn = Callable[[Any, Space, Start, Start, float, np.random.Generator], Plan]
 def plan_waypoints(c: WaypointsConfig, space: Space, start: Start, goal: Start, res: float,
                    rng: np.random.Generator) -> Plan:
     """The shortest collision-free waypoint set, each set's length and validity measured."""
-    metrics: PlanMetrics = {}
+    sets: dict[str, WaypointSetMetrics] = {}
     best: NDArray[np.float64] | None = None
     for i, points in enumerate(c.sets, start=1):
         path = np.vstack([start, np.array(points, dtype=float).reshape(-1, 2), goal])
         valid = bool(space.checker.segments_free(path[:-1], path[1:], res).all())
-        metrics[f"set_{i}_length_m"] = path_length(path)
-        metrics[f"set_{i}_valid"] = valid
+        sets[str(i)] = WaypointSetMetrics(path_length(path), valid)
         if valid and (best is None or path_length(path) < path_length(best)):
             best = path
     if best is None:
-        return Plan(np.zeros((0, 2)), metrics, "no waypoint set is collision-free in the C-space",
+        return Plan(np.zeros((0, 2)), WaypointsMetrics(sets), "no waypoint set is collision-free in the C-space",
                     "move the waypoints away from the dilated obstacles")
-    return Plan(best, metrics)
+    return Plan(best, WaypointsMetrics(sets))
 
 
 def plan_potential(c: PotentialConfig, space: Space, start: Start, goal: Start, res: float,
@@ -143,15 +224,14 @@ def plan_potential(c: PotentialConfig, space: Space, start: Start, goal: Start, 
         if blocked.size:
             trajectory, outcome = trajectory[: blocked[0] + 1], "collision"
     end = trajectory[-1]
-    metrics: PlanMetrics = {"steps": len(trajectory) - 1, "end_x_m": float(end[0]), "end_y_m": float(end[1]),
-                            "outcome": outcome}
-    extra = {"field": fieldmap, "trajectory": trajectory}
+    metrics = PotentialMetrics(len(trajectory) - 1, float(end[0]), float(end[1]), outcome)
+    figure = Figure(potential_field=fieldmap, trajectory=trajectory)
     if outcome != "goal":
         what = {"stalled": "stalled in a local minimum", "collision": "ran into an obstacle",
                 "step_limit": "ran out of steps"}[outcome]
         return Plan(np.zeros((0, 2)), metrics, f"the potential field {what} at ({end[0]:.2f}, {end[1]:.2f}) m",
-                    "change k_rep or influence_m, or use a sampling planner", extra)
-    return Plan(np.vstack([trajectory, goal]), metrics, extra=extra)
+                    "change k_rep or influence_m, or use a sampling planner", figure=figure)
+    return Plan(np.vstack([trajectory, goal]), metrics, figure=figure)
 
 
 def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
@@ -160,8 +240,7 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
     checker = space.checker
     samples = (prm.sample_uniform(checker, c.samples, rng) if c.sampling == "uniform"
                else prm.sample_gaussian(checker, c.samples, c.gaussian_sigma_m, rng))
-    metrics: PlanMetrics = {"samples_drawn": c.samples * (2 if c.sampling == "gaussian" else 1),
-                            "samples_accepted": len(samples.accepted)}
+    drawn = c.samples * (2 if c.sampling == "gaussian" else 1)
     if c.edges == "lazy":
         lazy = prm.lazy_query(checker, samples.accepted, start, goal, c.min_dist_m, c.max_dist_m, res)
         path = lazy.path
@@ -169,29 +248,29 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
         # What the figure shows: the nodes and the edges the query checked and found free.
         roadmap = prm.Roadmap(lazy.nodes, checked_free, np.linalg.norm(
             lazy.nodes[checked_free[:, 0]] - lazy.nodes[checked_free[:, 1]], axis=1), c.min_dist_m, c.max_dist_m, res)
-        metrics.update({"roadmap_nodes": len(samples.accepted), "roadmap_edges": len(lazy.edges),
-                        "edges_checked": int(np.count_nonzero(lazy.status)), "searches": lazy.searches})
+        metrics = PrmMetrics(drawn, len(samples.accepted), len(samples.accepted), len(lazy.edges),
+                             LazyMetrics(int(np.count_nonzero(lazy.status)), lazy.searches))
     else:
         roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
         path = prm.query(roadmap, checker, start, goal).path
-        metrics.update({"roadmap_nodes": len(roadmap.nodes), "roadmap_edges": len(roadmap.edges)})
-    extra = {"samples": samples, "roadmap": roadmap}
+        metrics = PrmMetrics(drawn, len(samples.accepted), len(roadmap.nodes), len(roadmap.edges))
+    figure = Figure(samples=samples, roadmap=roadmap)
     if not len(path):
         return Plan(np.zeros((0, 2)), metrics, "the roadmap does not connect start and goal",
-                    "draw more samples or raise max_dist_m", extra)
-    return Plan(path, metrics, extra=extra)
+                    "draw more samples or raise max_dist_m", figure=figure)
+    return Plan(path, metrics, figure=figure)
 
 
 def plan_rrt(c: RrtConfig, space: Space, start: Start, goal: Start, res: float,
              rng: np.random.Generator) -> Plan:
     """Grow two trees until they meet."""
     out = rrt.rrt_connect(space.checker, start, goal, c.step_m, c.max_iterations, res, rng)
-    metrics: PlanMetrics = {"iterations": out.iterations, "tree_nodes": int(sum(len(t[0]) for t in out.trees))}
-    extra = {"trees": out.trees}
+    metrics = RrtMetrics(out.iterations, int(sum(len(t[0]) for t in out.trees)))
+    figure = Figure(trees=out.trees)
     if not len(out.path):
         return Plan(np.zeros((0, 2)), metrics, "the two trees did not meet",
-                    "raise rrt.max_iterations or rrt.step_m", extra)
-    return Plan(out.path, metrics, extra=extra)
+                    "raise rrt.max_iterations or rrt.step_m", figure=figure)
+    return Plan(out.path, metrics, figure=figure)
 
 
 def plan_reference(c: ReferenceConfig, space: Space, start: Start, goal: Start, res: float,
@@ -199,9 +278,9 @@ def plan_reference(c: ReferenceConfig, space: Space, start: Start, goal: Start, 
     """The reference's grid search and shortcutting: the shortest path we know how to find."""
     path = reference_path(space.cspace, space.checker, start, goal, res)
     if not len(path):
-        return Plan(np.zeros((0, 2)), {}, "the goal cannot be reached from the start in the C-space",
+        return Plan(np.zeros((0, 2)), NoPlannerMetrics(), "the goal cannot be reached from the start in the C-space",
                     "free a passage in the map or narrow the robot")
-    return Plan(path, {})
+    return Plan(path, NoPlannerMetrics())
 
 
 def plan_from_file(c: PathFileConfig, space: Space, start: Start, goal: Start, res: float,
@@ -210,9 +289,9 @@ def plan_from_file(c: PathFileConfig, space: Space, start: Start, goal: Start, r
     path = read_path_csv(Path(c.file))
     valid = bool(space.checker.segments_free(path[:-1], path[1:], res).all())
     if not valid:
-        return Plan(np.zeros((0, 2)), {"file_path_valid": False}, "the file's path crosses the obstacles",
+        return Plan(np.zeros((0, 2)), PathFileMetrics(False), "the file's path crosses the obstacles",
                     "plan it again on this map and robot, or use another planner")
-    return Plan(path, {"file_path_valid": True})
+    return Plan(path, PathFileMetrics(True))
 
 
 def read_path_csv(path_file: Path) -> NDArray[np.float64]:
@@ -238,23 +317,20 @@ def read_path_csv(path_file: Path) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class PlannerKind:
-    """A planner: the scenario section holding its configuration, the call, and its own metrics; a planner
-    with nothing to set has a ``default`` configuration and needs no section."""
+    """A planner: the scenario section holding its configuration, the call, and its own metrics' record; a
+    planner with nothing to set has a ``default`` configuration and needs no section."""
 
     section: str
     plan: PlanFn
-    metric_names: Callable[[Any], set[str]]
+    metrics: type[MetricsRecord]
     default: Any = None
 
 
 PLANNERS: dict[str, PlannerKind] = {
-    "waypoints": PlannerKind("waypoints", plan_waypoints, lambda c: {
-        f"set_{i}_{m}" for i in range(1, len(c.sets) + 1) for m in ("length_m", "valid")}),
-    "potential": PlannerKind("potential", plan_potential, lambda c: {"steps", "end_x_m", "end_y_m", "outcome"}),
-    "prm": PlannerKind("prm", plan_prm, lambda c: {"samples_drawn", "samples_accepted", "roadmap_nodes",
-                                                    "roadmap_edges"} | ({"edges_checked", "searches"}
-                                                                        if c.edges == "lazy" else set())),
-    "rrt-connect": PlannerKind("rrt", plan_rrt, lambda c: {"iterations", "tree_nodes"}),
-    "reference": PlannerKind("reference", plan_reference, lambda c: set(), default=ReferenceConfig()),
-    "path": PlannerKind("path", plan_from_file, lambda c: {"file_path_valid"}),
+    "waypoints": PlannerKind("waypoints", plan_waypoints, WaypointsMetrics),
+    "potential": PlannerKind("potential", plan_potential, PotentialMetrics),
+    "prm": PlannerKind("prm", plan_prm, PrmMetrics),
+    "rrt-connect": PlannerKind("rrt", plan_rrt, RrtMetrics),
+    "reference": PlannerKind("reference", plan_reference, NoPlannerMetrics, default=ReferenceConfig()),
+    "path": PlannerKind("path", plan_from_file, PathFileMetrics),
 }

@@ -18,18 +18,27 @@ from dezniro.scenario.schema import Common, Scenario
 from dezniro.scenario.validate import from_dict
 
 
+class MetricNames(Protocol):
+    """A task's metrics record class, as loading sees it: what a criterion may name."""
+
+    def reports(self, name: str) -> bool:
+        """True if ``name`` is one of the metrics."""
+        ...
+
+    def described(self) -> str:
+        """The names for an error message."""
+        ...
+
+
 class TaskKind(Protocol):
-    """What loading needs of a task: its name, its parameter dataclass, and its checks."""
+    """What loading needs of a task: its name, its parameter dataclass, its metrics, and its checks."""
 
     name: ClassVar[str]
     Params: ClassVar[type[Any]]
+    Metrics: ClassVar[Any]  # a MetricNames: the task's metrics record class
 
     def validate(self, scenario: Scenario[Any]) -> None:
-        """Check what the dataclasses cannot (targets reachable, names exist); raise a DezniroError."""
-
-    def metric_names(self, scenario: Scenario[Any]) -> set[str]:
-        """Every metric the task reports, so success criteria can be checked before running."""
-        ...
+        """Check what the dataclasses cannot (targets reachable, names exist); raise an InputError."""
 
 
 def scenario_files() -> dict[str, Path]:
@@ -146,12 +155,12 @@ def load(name_or_path: str, overrides: Sequence[str], tasks: Mapping[str, TaskKi
     params = from_dict(task.Params, {k: v for k, v in data.items() if k in param_keys}, source)
     scenario: Scenario[Any] = Scenario(common=common, params=params, source=path, overrides=tuple(overrides))
     task.validate(scenario)
-    valid_metrics = task.metric_names(scenario)
+    metrics: MetricNames = task.Metrics
     for i, crit in enumerate(common.success):
-        if crit.metric not in valid_metrics:
+        if not metrics.reports(crit.metric):
             raise ScenarioError(
                 f"{source}: key 'success[{i}].metric': unknown metric '{crit.metric}' for task '{task_name}'; "
-                f"valid: {', '.join(sorted(valid_metrics))}"
+                f"valid: {metrics.described()}"
             )
     return scenario
 

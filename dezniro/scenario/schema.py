@@ -103,12 +103,4 @@ class Scenario(Generic[P]):
 
     def with_params(self, params: Any) -> Scenario[Any]:
         """A copy with other task parameters (e.g. one row of a sweep)."""
-        return dataclasses.replace(self, params=params)  # type: ignore[return-value]
-
-
-def with_duration(scenario: Scenario[P], duration_s: float) -> Scenario[P]:
-    """A copy with another ``duration_s`` (for a task whose parameters have one)."""
-    params = scenario.params
-    if not hasattr(params, "duration_s"):
-        return scenario
-    return dataclasses.replace(scenario, params=dataclasses.replace(params, duration_s=duration_s))  # type: ignore[type-var]
+        return dataclasses.replace(self, params=params)

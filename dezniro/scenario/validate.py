@@ -164,6 +164,8 @@ def _check_bounds(value: float, key: str, ctx: _Ctx, meta: Mapping[str, Any]) ->
 
 def _build(cls: type[T], data: Mapping[str, Any], prefix: str, ctx: _Ctx) -> T:
     hints = get_type_hints(cls)
+    # cls is always a dataclass here (a Params or one of its sections); typing's DataclassInstance, the bound
+    # that would say so, is typeshed's private protocol.
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     dot = f"{prefix}." if prefix else ""
     unknown = sorted(set(data) - set(fields))

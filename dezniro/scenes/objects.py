@@ -10,6 +10,7 @@ Masses and inertias are stated (a box's inertia from its size and mass). Collisi
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -191,13 +192,31 @@ def add_objects(spec: mujoco.MjSpec, objects: ObjectsConfig) -> list[WorldChange
     return changes
 
 
-def _mover(spec: mujoco.MjSpec, sp: SphereConfig):  # type: ignore[no-untyped-def]
+def _mover(spec: mujoco.MjSpec, sp: SphereConfig) -> Callable[[mujoco.MjData], None]:
     name, target = sp.name, np.asarray(sp.pos_m, dtype=float)
 
     def move(data: mujoco.MjData) -> None:
         data.mocap_pos[data.model.body(name).mocapid[0]] = target
 
     return move
+
+
+@dataclass(frozen=True)
+class FreeStarts:
+    """Where the free objects (bricks, sponges) start: each one's qpos address and its file entry."""
+
+    placed: tuple[tuple[int, BrickConfig | SpongeConfig], ...]
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, objects: Sequence[BrickConfig | SpongeConfig]) -> FreeStarts:
+        """The objects' free joints in ``model`` (named as the objects)."""
+        return cls(tuple((int(model.jnt_qposadr[model.joint(o.name).id]), o) for o in objects))
+
+    def apply(self, data: mujoco.MjData, seed: int) -> None:
+        """Put every object at its start pose for ``seed`` (``start_pose``)."""
+        for a, obj in self.placed:
+            pos, quat = start_pose(obj, seed)
+            data.qpos[a:a + 3], data.qpos[a + 3:a + 7] = pos, quat
 
 
 def start_pose(b: BrickConfig | SpongeConfig, seed: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -163,10 +163,9 @@ class TrajectoryLogger:
         # Whole arrays are copied per sample (a plain memcpy) and the named rows picked out afterwards:
         # per-sample fancy indexing costs more than the kinematics it replays.
         want_sites, want_bodies = bool(self._site_ids), bool(self._body_ids)
-        site_pos = np.zeros((n, model.nsite, 3)) if want_sites else None
-        site_mat = np.zeros((n, model.nsite, 9)) if want_sites else None
-        body_pos = np.zeros((n, model.nbody, 3)) if want_bodies else None
-        body_quat = np.zeros((n, model.nbody, 4)) if want_bodies else None
+        ns, nb = (n if want_sites else 0), (n if want_bodies else 0)  # nothing to keep: empty, never indexed
+        site_pos, site_mat = np.zeros((ns, model.nsite, 3)), np.zeros((ns, model.nsite, 9))
+        body_pos, body_quat = np.zeros((nb, model.nbody, 3)), np.zeros((nb, model.nbody, 4))
         if want_sites or want_bodies:
             sx, sm, bx, bq = scratch.site_xpos, scratch.site_xmat, scratch.xpos, scratch.xquat
             kinematics = mujoco.mj_kinematics
@@ -174,11 +173,11 @@ class TrajectoryLogger:
                 set_state(model, scratch, states[i], STATE_SPEC)
                 kinematics(model, scratch)
                 if want_sites:
-                    site_pos[i] = sx  # type: ignore[index]
-                    site_mat[i] = sm  # type: ignore[index]
+                    site_pos[i] = sx
+                    site_mat[i] = sm
                 if want_bodies:
-                    body_pos[i] = bx  # type: ignore[index]
-                    body_quat[i] = bq  # type: ignore[index]
+                    body_pos[i] = bx
+                    body_quat[i] = bq
         watched: dict[str, NDArray[Any]] = {name: np.zeros(n, dtype=np.int32) for name in self.watch_contacts}
         normal: dict[str, NDArray[Any]] = {}
         if self.contact_forces:
@@ -205,10 +204,10 @@ class TrajectoryLogger:
                     located[f"contact_tick/{name}"] = tick[hits]
                     located[f"contact_pos/{name}"] = p_all[hits]
         empty3, empty4, empty9 = np.zeros((n, 0, 3)), np.zeros((n, 0, 4)), np.zeros((n, 0, 9))
-        site_pos = site_pos[:, self._site_ids] if site_pos is not None else empty3
-        site_mat = site_mat[:, self._site_ids] if site_mat is not None else empty9
-        body_pos = body_pos[:, self._body_ids] if body_pos is not None else empty3
-        body_quat = body_quat[:, self._body_ids] if body_quat is not None else empty4
+        site_pos = site_pos[:, self._site_ids] if want_sites else empty3
+        site_mat = site_mat[:, self._site_ids] if want_sites else empty9
+        body_pos = body_pos[:, self._body_ids] if want_bodies else empty3
+        body_quat = body_quat[:, self._body_ids] if want_bodies else empty4
         self._derived = {"site_pos": site_pos, "site_mat": site_mat, "body_pos": body_pos,
                          "body_quat": body_quat, "ncon": self._ncon[:n].copy(),
                          **{f"contacts/{k}": v for k, v in watched.items()},

@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal
+from pathlib import Path
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -20,6 +22,7 @@ from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP, PidGains
 from dezniro.control.trajectory import Segment, piecewise_reference
 from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.arm3 import Arm3
+from dezniro.metrics.record import MetricsRecord, family
 from dezniro.metrics.step_response import measure as measure_step
 from dezniro.names import resolve
 from dezniro.scenario import Scenario, load
@@ -28,15 +31,14 @@ from dezniro.sim.episode import Episode
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import Marker
 from dezniro.tasks.base import (
-    HEADLESS,
     Arrays,
-    Metrics,
-    RunContext,
-    Setup,
+    Built,
+    Measured,
+    Outcome,
+    RowRun,
+    SimulatedTask,
     SimulationParams,
-    TaskResult,
     compile_checked,
-    simulate,
 )
 
 ARM = Arm3()
@@ -143,7 +145,74 @@ def load_compared(scenario: Scenario[ArmTargetsParams]) -> Scenario[ArmTargetsPa
     return other.with_params(dataclasses.replace(other.params, duration_s=p.duration_s))
 
 
-STEP_MEASURES = ("itae_rad_s2", "overshoot_pct", "rise_time_s", "settling_time_s", "settled")
+@dataclass(frozen=True)
+class TargetMetrics(MetricsRecord):
+    """One target's measures: the worst end-effector error over its settle window [m] and each motor's mean
+    torque holding it [N·m] (None: the window was not reached)."""
+
+    error_m: float | None
+    hold_torque_Nm: Mapping[str, float | None] = family("hold_torque_{}_Nm")
+
+
+@dataclass(frozen=True)
+class JointStepMetrics(MetricsRecord):
+    """One joint's step response (dezniro.metrics.step_response)."""
+
+    itae_rad_s2: float
+    overshoot_pct: float | None
+    rise_time_s: float | None
+    settling_time_s: float | None
+    settled: bool
+
+
+@dataclass(frozen=True)
+class StepMetrics(MetricsRecord):
+    """A step run's measures: every joint's, and the totals a tuner optimises (ITAE summed over the joints,
+    the largest overshoot, the longest settling time: None if a joint never settles)."""
+
+    step_itae_rad_s2: float
+    step_overshoot_max_pct: float | None
+    step_settled: bool
+    step_settling_time_max_s: float | None
+    joints: Mapping[str, JointStepMetrics] = family("step_{}_")
+
+
+@dataclass(frozen=True)
+class BaselineMetrics(MetricsRecord):
+    """Against the ``compare.scenario`` run on the same targets: its errors, ours over its, and the largest of
+    our gains over its."""
+
+    baseline_rms_tracking_error_m: float
+    baseline_max_target_error_m: float | None
+    tracking_error_ratio: float
+    max_gain_ratio: float
+
+
+@dataclass(frozen=True)
+class ArmMetrics(MetricsRecord):
+    """The arm task's metrics."""
+
+    max_target_error_m: float | None
+    rms_tracking_error_m: float
+    saturation_fraction: float
+    max_contacts: int
+    duration_s: float
+    targets: Mapping[str, TargetMetrics] = family("target_{}_")
+    peak_torque_Nm: Mapping[str, float] = family("peak_torque_{}_Nm")
+    final_error_rad: Mapping[str, float] = family("final_error_{}_rad")
+    step: StepMetrics | None = None
+    baseline: BaselineMetrics | None = None
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """What the measurement needs of the build: the joint reference (positions, velocities) per tick, each
+    motor's torque limit [N·m], and the compared scenario's Kp and Kd (empty without one)."""
+
+    q_ref: NDArray[np.float64]
+    qd_ref: NDArray[np.float64]
+    torque_limits: NDArray[np.float64]
+    baseline_gains: tuple[float, ...] = ()
 
 
 def is_step(targets: TargetsConfig) -> bool:
@@ -152,32 +221,26 @@ def is_step(targets: TargetsConfig) -> bool:
     return len(targets.xyz_m) == 1 and targets.move_s == 0.0
 
 
-def step_metrics(time: NDArray[np.float64], qpos: NDArray[np.float64], q_goal: NDArray[np.float64]) -> Metrics:
-    """Each joint's step response (dezniro.metrics.step_response) and the totals a tuner optimises: ITAE
-    summed over the joints, the largest overshoot, the longest settling time (None if a joint never settles)."""
-    out: Metrics = {}
+def step_metrics(time: NDArray[np.float64], qpos: NDArray[np.float64], q_goal: NDArray[np.float64]) -> StepMetrics:
+    """Each joint's step response and the totals."""
     responses = [measure_step(time, qpos[:, j], float(q_goal[j])) for j in range(len(JOINTS))]
-    for joint, r in zip(JOINTS, responses):
-        out[f"step_{joint}_itae_rad_s2"] = r.itae_rad_s2
-        out[f"step_{joint}_overshoot_pct"] = r.overshoot_pct
-        out[f"step_{joint}_rise_time_s"] = r.rise_time_s
-        out[f"step_{joint}_settling_time_s"] = r.settling_time_s if r.settled else None
-        out[f"step_{joint}_settled"] = r.settled
-    out["step_itae_rad_s2"] = float(sum(r.itae_rad_s2 for r in responses))
     overshoots = [r.overshoot_pct for r in responses if r.overshoot_pct is not None]
-    out["step_overshoot_max_pct"] = float(max(overshoots)) if overshoots else None
-    out["step_settled"] = all(r.settled for r in responses)
+    settled = all(r.settled for r in responses)
     times = [r.settling_time_s for r in responses]
-    out["step_settling_time_max_s"] = (float(max(t for t in times if t is not None))
-                                       if out["step_settled"] and all(t is not None for t in times) else None)
-    return out
+    return StepMetrics(
+        step_itae_rad_s2=float(sum(r.itae_rad_s2 for r in responses)),
+        step_overshoot_max_pct=float(max(overshoots)) if overshoots else None,
+        step_settled=settled,
+        step_settling_time_max_s=(float(max(t for t in times if t is not None))
+                                  if settled and all(t is not None for t in times) else None),
+        joints={joint: JointStepMetrics(r.itae_rad_s2, r.overshoot_pct, r.rise_time_s,
+                                        r.settling_time_s if r.settled else None, r.settled)
+                for joint, r in zip(JOINTS, responses)},
+    )
 
 
-class ArmTargetsTask:
+class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name="arm-targets"):
     """``task = "arm-targets"``."""
-
-    name: ClassVar[str] = "arm-targets"
-    Params: ClassVar[type] = ArmTargetsParams
 
     def validate(self, scenario: Scenario[ArmTargetsParams]) -> None:
         p = scenario.params
@@ -193,38 +256,13 @@ class ArmTargetsTask:
                 f"{src}: key 'duration_s': expected at least {need:g} s (every target's move and hold), "
                 f"got {p.duration_s:g}"
             )
-        # Last, once the file itself is valid: the model builds and its timestep fits the control period.
-        self.setup(scenario)
+        # Last, once the file itself is valid: the model builds, has the arm, and its step fits the period.
+        self._model(scenario)
         if p.compare.scenario:
             load_compared(scenario)
 
-    def metric_names(self, scenario: Scenario[ArmTargetsParams]) -> set[str]:
-        p = scenario.params
-        out = {
-            "max_target_error_m",
-            "rms_tracking_error_m",
-            "saturation_fraction",
-            "max_contacts",
-            "duration_s",
-        }
-        out |= {f"target_{i + 1}_error_m" for i in range(len(p.targets.xyz_m))}
-        out |= {f"target_{i + 1}_hold_torque_{j}_Nm" for i in range(len(p.targets.xyz_m)) for j in JOINTS}
-        out |= {f"peak_torque_{j}_Nm" for j in JOINTS}
-        out |= {f"final_error_{j}_rad" for j in JOINTS}
-        if is_step(p.targets):
-            out |= {f"step_{j}_{m}" for j in JOINTS for m in STEP_MEASURES}
-            out |= {"step_itae_rad_s2", "step_overshoot_max_pct", "step_settling_time_max_s", "step_settled"}
-        if p.compare.scenario:
-            out |= {
-                "baseline_rms_tracking_error_m",
-                "baseline_max_target_error_m",
-                "tracking_error_ratio",
-                "max_gain_ratio",
-            }
-        return out
-
-    def setup(self, scenario: Scenario[ArmTargetsParams]) -> Setup:
-        """The model, the reference through IK and minimum-jerk moves, and the PID (nothing runs here)."""
+    def _model(self, scenario: Scenario[ArmTargetsParams]) -> tuple[mujoco.MjSpec, mujoco.MjModel, int]:
+        """The scenario's model (its spec, compiled) and the id of its ``home`` keyframe."""
         p = scenario.params
         try:
             spec = build_spec(p.model)
@@ -237,6 +275,12 @@ class ArmTargetsTask:
             home = resolve(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)
         except ModelError as err:
             raise ModelError(f"{scenario.source}: key 'model.scene': {err} (the arm task needs the 3-link arm)")
+        return spec, model, home
+
+    def build(self, scenario: Scenario[ArmTargetsParams]) -> Built[ArmState]:
+        """The model, the reference through IK and minimum-jerk moves, and the PID (nothing runs here)."""
+        p = scenario.params
+        spec, model, home = self._model(scenario)
         q_home = model.key_qpos[home].copy()
         goals = joint_goals(p.targets, q_home)
         segments = [Segment(g, p.targets.move_s, p.targets.hold_s) for g in goals]
@@ -259,84 +303,79 @@ class ArmTargetsTask:
         logger = TrajectoryLogger(sites=(EE_SITE,))
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           groups=GROUPS)
-        return Setup(spec, episode, controller, logger, markers,
-                     extra={"q_ref": q_ref, "qd_ref": qd_ref, "qdd_ref": qdd_ref})
+        baselines = (load_compared(scenario),) if p.compare.scenario else ()
+        theirs = baselines[0].params.controller if baselines else None
+        state = ArmState(q_ref, qd_ref, np.abs(model.actuator_ctrlrange).min(axis=1),
+                         theirs.kp + theirs.kd if theirs is not None else ())
+        return Built(spec, episode, controller, logger, state, markers, baselines)
 
-    def measure(self, scenario: Scenario[ArmTargetsParams], setup: Setup, arrays: Arrays) -> Metrics:
-        """The arm metrics from the log (and the reference arrays added to it)."""
-        p = scenario.params
-        time = arrays["time"]
-        ee = arrays["pos/ee"]
+    def measure(self, params: ArmTargetsParams, state: ArmState, log: Arrays,
+                baselines: Sequence[RowRun] = ()) -> Measured[ArmMetrics]:
+        """The arm metrics from the log; the reference arrays for the plots."""
+        p = params
+        time = log["time"]
+        ee = log["pos/ee"]
         n = len(time)
-        q_ref = setup.extra["q_ref"][:n]
+        q_ref = state.q_ref[:n]
         ee_ref = ARM.fk_many(q_ref)
         period = p.targets.move_s + p.targets.hold_s
         target_idx = np.minimum((time // period).astype(int), len(p.targets.xyz_m) - 1)
         target_xyz = np.array(p.targets.xyz_m)[target_idx]
         err = np.linalg.norm(ee - target_xyz, axis=1)
-        metrics: Metrics = {}
+        ctrl = log["ctrl"]
+        targets: dict[str, TargetMetrics] = {}
         for i in range(len(p.targets.xyz_m)):
             end = (i + 1) * period
             window = (time >= end - p.targets.settle_window_s - 1e-9) & (time <= end + 1e-9) & (target_idx == i)
-            metrics[f"target_{i + 1}_error_m"] = float(err[window].max()) if window.any() else None
             # The torque each motor gives to hold the target: its mean over the settle window.
-            for j, joint in enumerate(JOINTS):
-                metrics[f"target_{i + 1}_hold_torque_{joint}_Nm"] = (
-                    float(arrays["ctrl"][window, j].mean()) if window.any() else None)
-        measured = [v for k, v in metrics.items() if k.endswith("_error_m") and v is not None]
-        metrics["max_target_error_m"] = (
-            float(max(measured)) if len(measured) == len(p.targets.xyz_m) else None  # type: ignore[type-var]
+            targets[str(i + 1)] = TargetMetrics(
+                float(err[window].max()) if window.any() else None,
+                {joint: float(ctrl[window, j].mean()) if window.any() else None for j, joint in enumerate(JOINTS)})
+        measured = [t.error_m for t in targets.values() if t.error_m is not None]
+        rms = float(np.sqrt(np.mean(np.sum((ee - ee_ref) ** 2, axis=1))))
+        worst = float(max(measured)) if len(measured) == len(p.targets.xyz_m) else None
+        baseline = None
+        references = {"target/q_ref": q_ref, "target/qd_ref": state.qd_ref[:n], "target/xyz": target_xyz,
+                      "target/ee_ref": ee_ref}
+        if baselines:
+            base = baselines[0]
+            assert base.measured is not None, "the baseline's simulation diverged"
+            b = base.measured.metrics
+            ours = p.controller
+            ratios = [x / y for x, y in zip(ours.kp + ours.kd, state.baseline_gains) if y > 0]
+            baseline = BaselineMetrics(b.rms_tracking_error_m, b.max_target_error_m, rms / b.rms_tracking_error_m,
+                                       float(max(ratios)))
+            references["baseline/pos/ee"] = base.log["pos/ee"]
+        metrics = ArmMetrics(
+            max_target_error_m=worst,
+            rms_tracking_error_m=rms,
+            saturation_fraction=float(np.mean(np.any(np.abs(ctrl) >= state.torque_limits - 1e-9, axis=1))),
+            max_contacts=int(log["ncon"].max()),
+            duration_s=round(float(time[-1]), 9),
+            targets=targets,
+            peak_torque_Nm={joint: float(np.abs(ctrl[:, j]).max()) for j, joint in enumerate(JOINTS)},
+            final_error_rad={joint: float(q_ref[-1, j] - log["qpos"][-1, j]) for j, joint in enumerate(JOINTS)},
+            step=step_metrics(time, log["qpos"], q_ref[-1]) if is_step(p.targets) else None,
+            baseline=baseline,
         )
-        metrics["rms_tracking_error_m"] = float(np.sqrt(np.mean(np.sum((ee - ee_ref) ** 2, axis=1))))
-        limits = np.abs(setup.episode.model.actuator_ctrlrange).min(axis=1)
-        ctrl = arrays["ctrl"]
-        for j, joint in enumerate(JOINTS):
-            metrics[f"peak_torque_{joint}_Nm"] = float(np.abs(ctrl[:, j]).max())
-            metrics[f"final_error_{joint}_rad"] = float(q_ref[-1, j] - arrays["qpos"][-1, j])
-        metrics["saturation_fraction"] = float(np.mean(np.any(np.abs(ctrl) >= limits - 1e-9, axis=1)))
-        if is_step(p.targets):
-            metrics.update(step_metrics(time, arrays["qpos"], q_ref[-1]))
-        metrics["max_contacts"] = int(arrays["ncon"].max())
-        metrics["duration_s"] = round(float(time[-1]), 9)
-        arrays["target/q_ref"] = q_ref
-        arrays["target/qd_ref"] = setup.extra["qd_ref"][:n]
-        arrays["target/xyz"] = target_xyz
-        arrays["target/ee_ref"] = ee_ref
-        return metrics
+        return Measured(metrics, references)
 
-    def run(self, scenario: Scenario[ArmTargetsParams], ctx: RunContext) -> TaskResult:
-        p = scenario.params
-        setup = self.setup(scenario)
-        arrays = simulate(setup, scenario, ctx)
-        m = self.measure(scenario, setup, arrays)
-        result = TaskResult(metrics=m, arrays=arrays, spec=setup.spec, sim_time_s=p.duration_s)
-        if p.compare.scenario:
-            base = load_compared(scenario)
-            base_setup = self.setup(base)
-            base_arrays = simulate(base_setup, base, HEADLESS)
-            b = self.measure(base, base_setup, base_arrays)
-            m["baseline_rms_tracking_error_m"] = b["rms_tracking_error_m"]
-            m["baseline_max_target_error_m"] = b["max_target_error_m"]
-            m["tracking_error_ratio"] = float(m["rms_tracking_error_m"]) / float(b["rms_tracking_error_m"])  # type: ignore[arg-type]
-            ours, theirs = p.controller, base.params.controller
-            ratios = [a / b_ for a, b_ in zip(ours.kp + ours.kd, theirs.kp + theirs.kd) if b_ > 0]
-            m["max_gain_ratio"] = float(max(ratios))
-            arrays["baseline/pos/ee"] = base_arrays["pos/ee"]
-            result.sim_time_s += base.params.duration_s
-        if ctx.out_dir is not None:
-            result.files += plots.plot_arm_run(arrays, JOINTS, ctx.out_dir)
-        worst = m["max_target_error_m"]
-        result.summary = (
-            f"worst held error {float(worst) * 100:.2f} cm over {len(p.targets.xyz_m)} targets"  # type: ignore[arg-type]
-            if worst is not None else "a target was not measured"
-        ) + f", RMS tracking error {float(m['rms_tracking_error_m']) * 1000:.1f} mm"  # type: ignore[arg-type]
-        if "tracking_error_ratio" in m:
-            result.summary += f" ({float(m['tracking_error_ratio']):.3f} x {p.compare.scenario})"  # type: ignore[arg-type]
-        if is_step(p.targets):
-            settle = m["step_settling_time_max_s"]
-            result.summary = (f"step: ITAE {float(m['step_itae_rad_s2']):.3f} rad·s² over the joints, overshoot at "  # type: ignore[arg-type]
-                              f"most {float(m['step_overshoot_max_pct'] or 0.0):.2f} %, "  # type: ignore[arg-type]
-                              + (f"every joint settled by {float(settle):.2f} s" if settle is not None  # type: ignore[arg-type]
-                                 else "a joint never settles within 2 %")
-                              + f", {100 * float(m['saturation_fraction']):.2f} % of ticks at a torque limit")  # type: ignore[arg-type]
-        return result
+    def summary(self, params: ArmTargetsParams, metrics: ArmMetrics) -> str:
+        m = metrics
+        if m.step is not None:
+            st = m.step
+            return (f"step: ITAE {st.step_itae_rad_s2:.3f} rad·s² over the joints, overshoot at most "
+                    f"{st.step_overshoot_max_pct or 0.0:.2f} %, "
+                    + (f"every joint settled by {st.step_settling_time_max_s:.2f} s"
+                       if st.step_settling_time_max_s is not None else "a joint never settles within 2 %")
+                    + f", {100 * m.saturation_fraction:.2f} % of ticks at a torque limit")
+        worst = m.max_target_error_m
+        text = (f"worst held error {worst * 100:.2f} cm over {len(params.targets.xyz_m)} targets"
+                if worst is not None else "a target was not measured")
+        text += f", RMS tracking error {m.rms_tracking_error_m * 1000:.1f} mm"
+        if m.baseline is not None:
+            text += f" ({m.baseline.tracking_error_ratio:.3f} x {params.compare.scenario})"
+        return text
+
+    def write_files(self, params: ArmTargetsParams, out_dir: Path, outcome: Outcome[Any, ArmMetrics]) -> list[str]:
+        return plots.plot_arm_run({**outcome.log, **outcome.measured.references}, JOINTS, out_dir)

@@ -1,32 +1,52 @@
-"""What a task is: the parameters it reads from a scenario file, how it is built, run and measured.
+"""What a task is: the contract between the runner and every kind of scenario.
 
-Every task returns one ``TaskResult``. A task that simulates also builds a ``Setup`` (the episode, its
-controller and logger) and measures the logged arrays, so the runner, the benchmark and the dm_env
-environment run any of them the same way, without knowing which task it is.
+A task is one class of one of three kinds, each with the same shape (``Params``, a ``Metrics`` record, a
+pure measurement) and none calling the simulation itself: the runner owns the order, validate → build →
+simulate → measure → judge → write (``dezniro.runner``).
+
+- ``SimulatedTask`` (a run in physics): ``build(scenario)`` gives a ``Built[S]`` (the model's spec, the
+  episode, one controller per actuator group, the logger, and the task's own frozen state ``S`` for its
+  measurement), or an ``Ended`` when the run ends before anything moves (a drive with no path);
+  ``measure(params, state, log, baselines)`` is pure: the typed metrics from the logged arrays, with the
+  reference arrays a plot needs. The runner, the dm_env environment, the viewer and the benchmark all run a
+  ``Built`` the same way.
+- ``ComputedTask`` (no physics: the planners): ``compute(scenario)`` gives its state and its ``Measured``.
+- ``SweepTask`` (a base scenario and rows: gain tables, force sweeps, drive comparisons): ``rows(scenario)``
+  are scenarios of its ``row_task``, which the runner runs (on local workers) exactly as it runs one;
+  ``combine(scenario, rows)`` measures the table from their ``RowRun`` s (and gives its state).
+
+Each task's ``Metrics`` is a frozen dataclass (``dezniro.metrics.record``): its fields are the metric names,
+so what a success criterion may name is derived from the type. A new task is one module and one line in
+``dezniro/tasks/__init__.py``; ``dezniro/tasks/example.py`` is a complete one to copy.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import typing
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Generic, Protocol, TypeVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 import mujoco
+import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.errors import ModelError, ScenarioError, UnreachablePose
+from dezniro.errors import ModelError, ScenarioError, SimulationDiverged, UnreachablePose
+from dezniro.metrics.record import MetricsRecord
 from dezniro.names import compile_spec
 from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode, Observer, substeps
 from dezniro.sim.loop import Controller, run
-from dezniro.sim.physics import PhysicsConfig
 from dezniro.sim.observers import TrajectoryLogger
+from dezniro.sim.physics import PhysicsConfig
 from dezniro.sim.video import MarkerFn, VideoConfig, VideoRecorder
 
-Metrics = dict[str, float | int | bool | str | None]
 Arrays = dict[str, NDArray[Any]]
 P = TypeVar("P")
+S = TypeVar("S")
+M = TypeVar("M", bound=MetricsRecord)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,86 +75,148 @@ class RunContext:
 HEADLESS = RunContext(out_dir=None, video=False)
 
 
-@dataclass
-class TaskResult:
-    """What any run produced: metrics (units in the key names), trajectory arrays, the model that ran, the
-    files written, and the simulated time [s] (0 for a task without physics)."""
+@dataclass(frozen=True)
+class Measured(Generic[M]):
+    """A measurement: the typed metrics, the reference arrays a plot needs (written into ``trajectory.npz``
+    beside the log, never into it), and what went wrong and what to change (appended to a failed run's
+    reason)."""
 
-    metrics: Metrics
-    arrays: Arrays = field(default_factory=dict)
-    spec: mujoco.MjSpec | None = None
-    files: list[str] = field(default_factory=list)
-    hint: str | None = None  # what went wrong and what to change, appended to the reason of a failed run
-    summary: str | None = None  # one line the CLI prints: the result a person looks for first
-    sim_time_s: float = 0.0
+    metrics: M
+    references: Arrays = field(default_factory=dict)
+    hint: str | None = None
 
 
-@dataclass
-class Setup:
-    """One simulated run, built and not yet run: the model's spec, the episode, its controller and logger."""
+@dataclass(frozen=True)
+class Built(Generic[S]):
+    """One simulated run, built and not yet run: the model's spec, the episode, its controller and logger, the
+    task's state for its measurement, the markers the video draws, and the scenarios the measurement compares
+    against (each run headless by the runner and handed to ``measure`` as a ``RowRun``)."""
 
     spec: mujoco.MjSpec
     episode: Episode
     controller: Controller
     logger: TrajectoryLogger
+    state: S
     markers: MarkerFn | None = None
-    extra: dict[str, Any] = field(default_factory=dict)  # what the task's measure needs (references, times)
+    baselines: tuple[Scenario[Any], ...] = ()
 
 
-class Task(Protocol, Generic[P]):
-    """A kind of scenario (``task = "..."`` in the file)."""
+@dataclass(frozen=True)
+class Ended(Generic[S, M]):
+    """A run that ends before anything moves (a drive with no path): the task's state, for its files, and
+    its measurement."""
+
+    state: S
+    measured: Measured[M]
+
+
+@dataclass(frozen=True)
+class RowRun:
+    """One run of a sweep's row (or a baseline): its measurement (None if it has none), its log (up to a
+    divergence), its compiled model and its task's state, when it diverged [s] (None if it did not), its
+    simulated time [s], and why it has no measurement (a divergence, a pose out of reach)."""
+
+    measured: Measured[Any] | None
+    log: Arrays
+    model: mujoco.MjModel | None
+    state: Any = None  # the row task's state of the run (None when nothing was built)
+    diverged_s: float | None = None
+    sim_time_s: float = 0.0
+    failure: str | None = None
+
+
+@dataclass(frozen=True)
+class Outcome(Generic[S, M]):
+    """What a run produced, for the files its task writes: the measurement, the log (empty without physics),
+    the task's state (None when nothing was built), and the rows of a sweep."""
+
+    measured: Measured[M]
+    log: Arrays
+    state: S | None
+    rows: tuple[RowRun, ...] = ()
+
+
+class Task(ABC, Generic[P, M]):
+    """What every kind of task has: its name (``task = "..."`` in a file), its keys (``Params``), its metrics
+    (``Metrics``), the checks the dataclasses cannot make, a one-line summary, and the files it writes."""
 
     name: ClassVar[str]
     Params: ClassVar[type[Any]]
+    Metrics: ClassVar[type[MetricsRecord]]
 
-    def validate(self, scenario: Scenario[P]) -> None:
-        """Check what the dataclasses cannot (targets reachable, names exist); raise a DezniroError."""
+    def __init_subclass__(cls, name: str | None = None, **kwargs: Any) -> None:
+        """``class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name="arm-targets")``:
+        the name given, ``Params`` and ``Metrics`` the first and last of the kind's type arguments."""
+        super().__init_subclass__(**kwargs)
+        if name is not None:
+            cls.name = name
+        for base in getattr(cls, "__orig_bases__", ()):
+            args = typing.get_args(base)
+            if args and isinstance(args[0], type) and isinstance(args[-1], type):
+                cls.Params, cls.Metrics = args[0], args[-1]
 
-    def metric_names(self, scenario: Scenario[P]) -> set[str]:
-        """Every metric the task reports, so success criteria can be checked before running."""
-        ...
+    def validate(self, scenario: Scenario[P]) -> None:  # noqa: B027 - a task may have nothing more to check
+        """Check what the dataclasses cannot (targets reachable, names exist); raise an InputError naming the
+        file and the key."""
 
-    def run(self, scenario: Scenario[P], ctx: RunContext) -> TaskResult:
-        """Run the scenario and measure it."""
-        ...
+    def reports(self, metric: str) -> bool:
+        """True if ``metric`` is one of this task's metrics (derived from ``Metrics``)."""
+        return self.Metrics.reports(metric)
 
+    @abstractmethod
+    def summary(self, params: P, metrics: M) -> str:
+        """One line the CLI prints: the result a person looks for first."""
 
-class SimulatedTask(Task[P], Protocol):
-    """A task whose runs are episodes: buildable, steppable from outside (dm_env), measurable from the log."""
-
-    def setup(self, scenario: Scenario[P]) -> Setup:
-        """Build the model, episode, controller and logger of one run."""
-        ...
-
-    def measure(self, scenario: Scenario[P], setup: Setup, arrays: Arrays) -> Metrics:
-        """The task's metrics from the logged arrays."""
-        ...
-
-
-def unreachable(err: Exception) -> TaskResult:
-    """The result of a run stopped before anything moved: a pose the arm cannot take is reported with its
-    residuals, never driven towards."""
-    return TaskResult(metrics={"unreachable": True}, hint=str(err), summary=f"unreachable pose: {err}")
-
-
-@dataclass
-class Measured:
-    """A simulated run and its metrics, from which a task's ``run`` makes its ``TaskResult``."""
-
-    setup: Setup
-    arrays: Arrays
-    metrics: Metrics
+    def write_files(self, params: P, out_dir: Path, outcome: Outcome[Any, M]) -> list[str]:
+        """The task's own files (plots, tables) in ``out_dir``; their names."""
+        return []
 
 
-def simulate_and_measure(task: SimulatedTask[P], scenario: Scenario[P], ctx: RunContext) -> Measured | TaskResult:
-    """Set up, run and measure one scenario. A step the arm cannot reach stops it before anything moves: the
-    ``unreachable`` result (with the residuals) comes back instead."""
-    try:
-        setup = task.setup(scenario)
-    except UnreachablePose as err:
-        return unreachable(err)
-    arrays = simulate(setup, scenario, ctx)
-    return Measured(setup, arrays, task.measure(scenario, setup, arrays))
+class SimulatedTask(Task[P, M], Generic[P, S, M]):
+    """A task whose runs are episodes (see the module docstring)."""
+
+    @abstractmethod
+    def build(self, scenario: Scenario[P]) -> Built[S] | Ended[S, M]:
+        """The model, episode, controllers, logger and state of one run; or, when the run ends before anything
+        moves, its state and measurement.
+
+        Raises:
+            UnreachablePose: a pose of the run is out of reach (the runner records it as a result).
+        """
+
+    @abstractmethod
+    def measure(self, params: P, state: S, log: Arrays, baselines: Sequence[RowRun] = ()) -> Measured[M]:
+        """The metrics from the logged arrays (pure: it writes into nothing it is given)."""
+
+
+class ComputedTask(Task[P, M], Generic[P, S, M]):
+    """A task without physics (a planner): the same shape without an episode."""
+
+    @abstractmethod
+    def compute(self, scenario: Scenario[P]) -> tuple[S, Measured[M]]:
+        """The task's state and its measurement."""
+
+
+class SweepTask(Task[P, M], Generic[P, S, M]):
+    """A base scenario and rows, each a run of ``row_task`` that the runner makes (see the module docstring)."""
+
+    row_task: ClassVar[SimulatedTask[Any, Any, Any]]
+
+    @abstractmethod
+    def rows(self, scenario: Scenario[P]) -> list[Scenario[Any]]:
+        """The row scenarios, in order."""
+
+    @abstractmethod
+    def combine(self, scenario: Scenario[P], rows: Sequence[RowRun]) -> tuple[S, Measured[M]]:
+        """The sweep's state (what its tables and plots show) and its metrics, from its rows' runs."""
+
+    def video_row(self, scenario: Scenario[P]) -> Scenario[Any] | None:
+        """The row whose run the video shows and ``scene.xml`` holds (None: no video, no model)."""
+        return None
+
+    def jobs(self, scenario: Scenario[P]) -> int:
+        """Worker processes the file asks for (0: the run's ``--jobs``)."""
+        return 0
 
 
 def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: float) -> mujoco.MjModel:
@@ -153,20 +235,20 @@ def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: 
     return model
 
 
-def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
-    """Run the setup's episode through the run loop (recording video when asked) and return the log's arrays,
-    derived in one replay."""
-    episode = setup.episode
+def simulate(built: Built[Any], scenario: Scenario[Any], ctx: RunContext) -> Arrays:
+    """Run the built episode through the run loop (recording video when asked) and return the log's arrays,
+    derived in one replay. The runner and the sweeps' row runner call it; no task does."""
+    episode = built.episode
     recorder = None
     added: list[Observer] = []
     if ctx.video and ctx.out_dir is not None:
-        recorder = VideoRecorder(ctx.out_dir / "video.mp4", scenario.params.video, setup.markers)
+        recorder = VideoRecorder(ctx.out_dir / "video.mp4", scenario.params.video, built.markers)
         added.append(recorder)
     if ctx.live is not None:
         added.append(ctx.live)
     episode.observers.extend(added)
     try:
-        run(episode, setup.controller, scenario.seed, ctx.progress)
+        run(episode, built.controller, scenario.seed, ctx.progress)
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -176,7 +258,41 @@ def simulate(setup: Setup, scenario: Scenario[Any], ctx: RunContext) -> Arrays:
             episode.observers.remove(obs)
     if recorder is not None:
         recorder.finish()
-    return setup.logger.arrays()
+    return built.logger.arrays()
+
+
+def run_row(task: SimulatedTask[Any, Any, Any], scenario: Scenario[Any]) -> RowRun:
+    """One headless run of a sweep's row (or of a baseline): build, simulate, measure. A row whose
+    simulation diverges, or whose pose is out of reach, is a result, not a crash of the sweep: no
+    measurement, the reason, and for a divergence its log up to it and ``diverged_s``, the time of its last
+    good state."""
+    try:
+        built = task.build(scenario)
+    except UnreachablePose as err:
+        return RowRun(None, {}, None, failure=f"unreachable pose: {err}")
+    if isinstance(built, Ended):
+        return RowRun(built.measured, {}, None, built.state)
+    model = built.episode.model
+    try:
+        log = simulate(built, scenario, HEADLESS)
+    except SimulationDiverged:
+        log = built.logger.arrays()
+        good = np.all(np.isfinite(log["qpos"]), axis=1) & np.all(np.isfinite(log["qvel"]), axis=1)
+        last = int(np.flatnonzero(good)[-1]) if good.any() else 0
+        return RowRun(None, log, model, built.state, float(log["time"][last]), float(log["time"][last]),
+                      f"the simulation diverged at t = {float(log['time'][last]):.3f} s")
+    measured = task.measure(scenario.params, built.state, log, run_baselines(task, built))
+    return RowRun(measured, log, model, built.state, None, scenario.params.duration_s)
+
+
+def run_baselines(task: SimulatedTask[Any, Any, Any], built: Built[Any]) -> tuple[RowRun, ...]:
+    """The runs a measurement compares against, each headless."""
+    return tuple(run_row(task, b) for b in built.baselines)
+
+
+def rows_sim_time_s(rows: Sequence[RowRun]) -> float:
+    """The simulated time of some runs [s]."""
+    return float(sum(r.sim_time_s for r in rows))
 
 
 def table_cell(v: Any, unit: float = 1.0, digits: int = 2) -> str:

@@ -4,8 +4,10 @@ pursuit."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar
+from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -14,12 +16,10 @@ from numpy.typing import NDArray
 from dezniro import plots
 from dezniro.control.groups import GroupedController
 from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
-from dezniro.errors import InputError
 from dezniro.metrics import driving
+from dezniro.metrics.record import MetricsRecord
 from dezniro.names import resolve, subtree_geoms
-from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.paths import clearance_along
-from dezniro.plan.planners import Plan
 from dezniro.robots.denir import BASE_ROOT
 from dezniro.scenario import Scenario
 from dezniro.scenes import arena
@@ -28,28 +28,25 @@ from dezniro.sim.observers import TrajectoryLogger
 from dezniro.sim.video import Marker
 from dezniro.tasks.base import (
     Arrays,
-    Metrics,
-    RunContext,
-    Setup,
+    Built,
+    Ended,
+    Measured,
+    Outcome,
+    RowRun,
+    SimulatedTask,
     SimulationParams,
-    TaskResult,
     compile_checked,
-    simulate,
 )
 from dezniro.tasks.plan import (
+    PlanMetrics,
+    Planned,
     PlanParams,
     finite_or_none,
     make_plan,
-    plan_metric_names,
     plan_summary,
     validate_plan,
     write_path_csv,
 )
-
-DRIVE_METRICS = ("reached_goal", "goal_error_m", "time_to_goal_s", "base_obstacle_contacts", "duration_s",
-                 "driven_length_m", "sharp_turns", "turns", "peak_yaw_rate_rad_s", "driven_min_clearance_m",
-                 "first_contact_s", "stalled", "stall_s", "time_beyond_cruise_s")
-
 
 # The depth [m] DE NIRO's wheels and casters settle into the floor's soft contacts at rest (measured: 0.1145 mm).
 # The base starts there: started exactly touching, whether a wheel's contact exists in the first step hangs on
@@ -77,37 +74,51 @@ class DriveParams(PlanParams, SimulationParams):
     drive: DriveConfig = DriveConfig()
 
 
-class NoPath(InputError):
-    """The planner found no path, so there is nothing to drive."""
+@dataclass(frozen=True)
+class DriveMetrics(MetricsRecord):
+    """A drive's metrics: the plan's, and the drive's from the base's logged pose and MuJoCo's contacts (all
+    None but ``reached_goal`` and ``duration_s`` when no path was found: nothing was driven). Whether and
+    when it reached the goal, its final distance from it [m], its contacts with the obstacles and the first's
+    time [s], the length it drove [m], the time beyond covering that length at cruise speed [s] (what turning
+    and slowing cost), its turns (and those sharper than 30°), its peak yaw rate, its least clearance from
+    the obstacles [m], and whether and when it stalled."""
+
+    plan: PlanMetrics
+    reached_goal: bool
+    duration_s: float
+    goal_error_m: float | None = None
+    time_to_goal_s: float | None = None
+    base_obstacle_contacts: int | None = None
+    driven_length_m: float | None = None
+    time_beyond_cruise_s: float | None = None
+    sharp_turns: int | None = None
+    turns: int | None = None
+    peak_yaw_rate_rad_s: float | None = None
+    driven_min_clearance_m: float | None = None
+    first_contact_s: float | None = None
+    stalled: bool | None = None
+    stall_s: float | None = None
 
 
-class DriveTask:
+class DriveTask(SimulatedTask[DriveParams, Planned, DriveMetrics], name="drive"):
     """``task = "drive"``."""
-
-    name: ClassVar[str] = "drive"
-    Params: ClassVar[type] = DriveParams
 
     def validate(self, scenario: Scenario[DriveParams]) -> None:
         p = scenario.params
         original = validate_plan(p, scenario.source, p.drive.safety_margin_m, waypoints_free=True)
         world, _ = arena.build(original)
-        compile_checked(world.spec, scenario, p.control_dt_s)
+        compile_checked(world.spec, scenario, p.control_dt_s)  # the model builds and its step fits the period
 
-    def metric_names(self, scenario: Scenario[DriveParams]) -> set[str]:
-        return plan_metric_names(scenario.params) | set(DRIVE_METRICS)
-
-    def plan(self, scenario: Scenario[DriveParams]) -> tuple[Plan, OccupancyMap]:
-        """The path to drive, planned with the safety margin."""
+    def build(self, scenario: Scenario[DriveParams]) -> Built[Planned] | Ended[Planned, DriveMetrics]:
+        """The path planned with the safety margin, the arena from the map, the base at the start facing the
+        path, and the pure-pursuit controller; without a path, the plan's measurement (nothing to drive)."""
         p = scenario.params
-        return make_plan(p, scenario.source, scenario.seed, p.drive.safety_margin_m)
-
-    def setup(self, scenario: Scenario[DriveParams], planned: tuple[Plan, OccupancyMap] | None = None) -> Setup:
-        """The arena from the map, the base at the start facing the path, and the pure-pursuit controller."""
-        p = scenario.params
-        plan, grid = planned or self.plan(scenario)
+        planned = make_plan(p, scenario.source, scenario.seed, p.drive.safety_margin_m)
+        plan, grid = planned.plan, planned.original
         path = plan.path
         if not len(path):
-            raise NoPath(f"{scenario.source}: {plan.failure}: {plan.hint}")
+            return Ended(planned, Measured(DriveMetrics(plan=planned.metrics, reached_goal=False, duration_s=0.0),
+                                           hint=f"{plan.failure}: {plan.hint}"))
         world, walls = arena.build(grid)
         spec = world.spec
         model = compile_checked(spec, scenario, p.control_dt_s)
@@ -136,87 +147,84 @@ class DriveTask:
         logger = TrajectoryLogger(sites=("base/center",), watch_contacts={"base_obstacle": (robot_geoms, wall_geoms)})
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           groups=world.groups)
-        return Setup(spec, episode, GroupedController(world.groups, controllers), logger, lambda t: markers,
-                     extra={"plan": plan, "grid": grid})
+        return Built(spec, episode, GroupedController(world.groups, controllers), logger, planned,
+                     lambda t: markers)
 
-    def measure(self, scenario: Scenario[DriveParams], setup: Setup, arrays: Arrays) -> Metrics:
-        """The drive's metrics from the log (the base's pose and MuJoCo's contacts), with the plan's."""
-        p = scenario.params
-        plan: Plan = setup.extra["plan"]
-        grid: OccupancyMap = setup.extra["grid"]
-        t = arrays["time"]
-        pos = arrays["pos/base/center"][:, :2]
+    def measure(self, params: DriveParams, state: Planned, log: Arrays,
+                baselines: Sequence[RowRun] = ()) -> Measured[DriveMetrics]:
+        """The drive's metrics from the log (the base's pose and MuJoCo's contacts), with the plan's; where it
+        went wrong, for a failed run's reason."""
+        p = params
+        t = log["time"]
+        pos = log["pos/base/center"][:, :2]
         dist = np.linalg.norm(pos - np.array(p.query.goal_m), axis=1)
         at_goal = dist <= p.drive.goal_tolerance_m
         inside = np.flatnonzero(at_goal)
-        arrays["target/path"] = plan.path
-        yaw = driving.yaw_of(arrays["quat/base/center"])
+        yaw = driving.yaw_of(log["quat/base/center"])
         turns = driving.turns(t, yaw)
         rate = driving.yaw_rate(t, yaw)
-        contacts = arrays["contacts/base_obstacle"]
+        contacts = log["contacts/base_obstacle"]
         touched = np.flatnonzero(contacts > 0)
         stall = driving.first_stall(t, pos, at_goal)
-        clearance = clearance_along(grid, pos, p.robot.width_m / 2)
+        clearance = clearance_along(state.original, pos, p.robot.width_m / 2)
         steps = np.linalg.norm(np.diff(pos, axis=0), axis=1)
         # The time a drive took beyond covering its own track at cruise speed: what turning and slowing cost.
         beyond = float(t[inside[0]] - steps[: inside[0]].sum() / p.drive.speed_m_s) if inside.size else None
-        return {
-            **plan.metrics,
-            "reached_goal": bool(inside.size),
-            "goal_error_m": float(dist[-1]),
-            "time_to_goal_s": round(float(t[inside[0]]), 9) if inside.size else None,
-            "base_obstacle_contacts": int(contacts.max()),
-            "duration_s": round(float(t[-1]), 9),
-            "driven_length_m": float(steps.sum()),
-            "time_beyond_cruise_s": beyond,
-            "sharp_turns": turns.sharper_than(driving.SHARP_TURN_RAD),
-            "turns": len(turns.change_rad),
-            "peak_yaw_rate_rad_s": float(np.abs(rate).max()) if rate.size else 0.0,
-            "driven_min_clearance_m": finite_or_none(float(clearance.min())),
-            "first_contact_s": round(float(t[touched[0]]), 9) if touched.size else None,
-            "stalled": stall is not None,
-            "stall_s": round(stall.time_s, 9) if stall is not None else None,
-        }
+        metrics = DriveMetrics(
+            plan=state.metrics,
+            reached_goal=bool(inside.size),
+            goal_error_m=float(dist[-1]),
+            time_to_goal_s=round(float(t[inside[0]]), 9) if inside.size else None,
+            base_obstacle_contacts=int(contacts.max()),
+            duration_s=round(float(t[-1]), 9),
+            driven_length_m=float(steps.sum()),
+            time_beyond_cruise_s=beyond,
+            sharp_turns=turns.sharper_than(driving.SHARP_TURN_RAD),
+            turns=len(turns.change_rad),
+            peak_yaw_rate_rad_s=float(np.abs(rate).max()) if rate.size else 0.0,
+            driven_min_clearance_m=finite_or_none(float(clearance.min())),
+            first_contact_s=round(float(t[touched[0]]), 9) if touched.size else None,
+            stalled=stall is not None,
+            stall_s=round(stall.time_s, 9) if stall is not None else None,
+        )
+        return Measured(metrics, {"target/path": state.plan.path}, hint=where(metrics, log))
 
-    @staticmethod
-    def where(metrics: Metrics, arrays: Arrays) -> str | None:
-        """Where a drive went wrong (the first contact with an obstacle, or the stall), for the failure's reason."""
-        t, pos = arrays["time"], arrays["pos/base/center"]
-        out = []
-        if metrics["first_contact_s"] is not None:
-            i = int(np.argmin(np.abs(t - float(metrics["first_contact_s"]))))  # type: ignore[arg-type]
-            out.append(f"the robot touched an obstacle at t = {t[i]:.2f} s with its base at "
-                       f"({pos[i, 0]:.2f}, {pos[i, 1]:.2f}) m")
-        if metrics["stalled"]:
-            i = int(np.argmin(np.abs(t - float(metrics["stall_s"]))))  # type: ignore[arg-type]
-            out.append(f"the base stalled at ({pos[i, 0]:.2f}, {pos[i, 1]:.2f}) m from t = {t[i]:.2f} s "
-                       f"(it moved less than {driving.STALL_DISTANCE_M:g} m in {driving.STALL_WINDOW_S:g} s)")
-        return "; ".join(out) or None
+    def summary(self, params: DriveParams, metrics: DriveMetrics) -> str:
+        m = metrics
+        if m.goal_error_m is None:
+            return plan_summary(m.plan)
+        reached = f"goal reached at {m.time_to_goal_s} s" if m.reached_goal else "goal not reached"
+        return (plan_summary(m.plan) + f"; drove it: {reached}, final error {m.goal_error_m:.3f} m, "
+                f"{m.sharp_turns} turns sharper than 30°, "
+                + (f"driven clearance {m.driven_min_clearance_m:+.3f} m, "
+                   if m.driven_min_clearance_m is not None else "no obstacle on the map, ")
+                + f"{m.base_obstacle_contacts} base-obstacle contacts")
 
-    def run(self, scenario: Scenario[DriveParams], ctx: RunContext) -> TaskResult:
-        p = scenario.params
-        plan, original = self.plan(scenario)
-        files = plots.plot_plan(p, original, plan, ctx.out_dir) if ctx.out_dir is not None else []
-        if not len(plan.path):
-            metrics: Metrics = {**plan.metrics, **dict.fromkeys(DRIVE_METRICS)}
-            metrics.update({"reached_goal": False, "duration_s": 0.0})
-            return TaskResult(metrics=metrics, files=files, hint=f"{plan.failure}: {plan.hint}",
-                              summary=plan_summary(plan.metrics))
-        setup = self.setup(scenario, (plan, original))
-        arrays = simulate(setup, scenario, ctx)
-        m = self.measure(scenario, setup, arrays)
-        if ctx.out_dir is not None:
-            write_path_csv(ctx.out_dir / "path.csv", plan.path)
+    def write_files(self, params: DriveParams, out_dir: Path, outcome: Outcome[Any, DriveMetrics]) -> list[str]:
+        planned = outcome.state
+        assert isinstance(planned, Planned)
+        files = plots.plot_plan(params, planned.original, planned.plan, out_dir, params.drive.safety_margin_m)
+        if outcome.log:
+            write_path_csv(out_dir / "path.csv", planned.plan.path)
             files.append("path.csv")
-            files += plots.plot_drive(original, plan.path, arrays["pos/base/center"][:, :2], ctx.out_dir)
-        reached = f"goal reached at {m['time_to_goal_s']} s" if m["reached_goal"] else "goal not reached"
-        drove = (f"; drove it: {reached}, final error {float(m['goal_error_m']):.3f} m, "  # type: ignore[arg-type]
-                 f"{m['sharp_turns']} turns sharper than 30°, "
-                 + (f"driven clearance {float(m['driven_min_clearance_m']):+.3f} m, "  # type: ignore[arg-type]
-                    if m["driven_min_clearance_m"] is not None else "no obstacle on the map, ")
-                 + f"{m['base_obstacle_contacts']} base-obstacle contacts")
-        return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=plan_summary(m) + drove,
-                          hint=self.where(m, arrays), sim_time_s=p.duration_s)
+            files += plots.plot_drive(planned.original, planned.plan.path, outcome.log["pos/base/center"][:, :2],
+                                      out_dir)
+        return files
+
+
+def where(metrics: DriveMetrics, log: Arrays) -> str | None:
+    """Where a drive went wrong (the first contact with an obstacle, or the stall), for the failure's reason."""
+    t, pos = log["time"], log["pos/base/center"]
+    out = []
+    if metrics.first_contact_s is not None:
+        i = int(np.argmin(np.abs(t - metrics.first_contact_s)))
+        out.append(f"the robot touched an obstacle at t = {t[i]:.2f} s with its base at "
+                   f"({pos[i, 0]:.2f}, {pos[i, 1]:.2f}) m")
+    if metrics.stalled and metrics.stall_s is not None:
+        i = int(np.argmin(np.abs(t - metrics.stall_s)))
+        out.append(f"the base stalled at ({pos[i, 0]:.2f}, {pos[i, 1]:.2f}) m from t = {t[i]:.2f} s "
+                   f"(it moved less than {driving.STALL_DISTANCE_M:g} m in {driving.STALL_WINDOW_S:g} s)")
+    return "; ".join(out) or None
 
 
 def path_markers(path: NDArray[np.float64]) -> list[Marker]:

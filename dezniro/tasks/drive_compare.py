@@ -4,16 +4,21 @@ map and query, each planned and driven in MuJoCo, ranked by time to goal, with t
 The lab chose its second waypoint set because fewer, gentler turns got the robot to the goal sooner ("the robot
 was typically very slow in changing directions"). A claim names the drive that should be faster and the one it
 should beat; MuJoCo's measurement agrees or it does not. Every drive is exactly a scenario a person could run
-alone; they run in parallel processes. Outputs: ``drive_compare.md``, ``drive_compare.csv``,
+alone; the runner runs them (on local workers,
+as every sweep's rows). Outputs: ``drive_compare.md``, ``drive_compare.csv``,
 ``drive_compare.png``.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar
+from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,18 +26,61 @@ from numpy.typing import NDArray
 from dezniro import plots
 from dezniro.errors import DezniroError, ScenarioError
 from dezniro.io import write_text_atomic
+from dezniro.metrics.record import MetricsRecord, family
+from dezniro.plan.grid import OccupancyMap
 from dezniro.scenario import Scenario, beside
 from dezniro.scenario import load as load_scenario
-from dezniro.tasks.base import HEADLESS, Metrics, RunContext, TaskResult, simulate
+from dezniro.tasks.base import Measured, Outcome, RowRun, SimulatedTask, SweepTask
 from dezniro.tasks.base import table_cell as cell
-from dezniro.tasks.drive import DriveParams, DriveTask, NoPath
-from dezniro.tasks.plan import cspace_of
-from dezniro.workers.backends import LocalBackend, available_cpus
+from dezniro.tasks.drive import DriveMetrics, DriveParams, DriveTask
+from dezniro.tasks.plan import Planned, cspace_of
 
-# What the table shows of each drive, and the per-drive metrics (``drive_<i>_<name>``).
-DRIVE_METRICS = ("path_found", "path_length_m", "driven_length_m", "time_to_goal_s", "time_beyond_cruise_s",
-                 "sharp_turns", "peak_yaw_rate_rad_s", "driven_min_clearance_m", "base_obstacle_contacts",
-                 "goal_error_m", "reached_goal")
+
+@dataclass(frozen=True)
+class DriveRowMetrics(MetricsRecord):
+    """What the table shows of each drive (``drive_<i>_<name>``; None where the drive has no such measure:
+    no path, or a simulation that diverged), and its rank by time to goal."""
+
+    path_found: bool | None
+    path_length_m: float | None
+    driven_length_m: float | None
+    time_to_goal_s: float | None
+    time_beyond_cruise_s: float | None
+    sharp_turns: int | None
+    peak_yaw_rate_rad_s: float | None
+    driven_min_clearance_m: float | None
+    base_obstacle_contacts: int | None
+    goal_error_m: float | None
+    reached_goal: bool | None
+    rank: int
+
+
+COLUMNS = tuple(f.name for f in dataclasses.fields(DriveRowMetrics) if f.name != "rank")  # the tables' columns
+
+
+@dataclass(frozen=True)
+class ClaimMetrics(MetricsRecord):
+    """One of the lab's claims judged: whether MuJoCo agrees, by how much the faster drive wins [s], and the
+    part of that not explained by the tracks' lengths at cruise speed (turning and slowing) [s]; None when a
+    drive did not reach the goal."""
+
+    agrees: bool | None
+    margin_s: float | None
+    from_turning_s: float | None
+
+
+@dataclass(frozen=True)
+class DriveCompareMetrics(MetricsRecord):
+    """The comparison's metrics."""
+
+    drives: int
+    drives_reached_goal: int
+    drives_touching: int
+    fastest: str | None
+    claims_agreeing: int
+    claims_disagreeing: int
+    drive: Mapping[str, DriveRowMetrics] = family("drive_{}_")
+    claim: Mapping[str, ClaimMetrics] = family("claim_{}_")
 
 
 @dataclass(frozen=True)
@@ -53,14 +101,25 @@ class DriveCompareParams:
     jobs: int = field(default=0, metadata={"min": 0, "max": 64})
 
 
-@dataclass
+@dataclass(frozen=True)
 class Driven:
-    """One drive's outcome: its metrics, the planned path and the base's track [m]."""
+    """One drive's outcome: its metrics (None: its simulation diverged), the planned path and the base's track
+    [m], and what went wrong."""
 
-    metrics: Metrics
+    metrics: DriveMetrics | None
     planned: NDArray[np.float64]
     track: NDArray[np.float64]
     reason: str | None = None
+
+
+@dataclass(frozen=True)
+class DriveTable:
+    """What the comparison's files show: the drives' names, outcomes and order by time to goal, and the map."""
+
+    names: tuple[str, ...]
+    results: tuple[Driven, ...]
+    order: tuple[int, ...]
+    original: OccupancyMap
 
 
 def drive_scenarios(scenario: Scenario[DriveCompareParams]) -> list[Scenario[DriveParams]]:
@@ -78,134 +137,140 @@ def drive_scenarios(scenario: Scenario[DriveCompareParams]) -> list[Scenario[Dri
     return out
 
 
-def _drive(sc: Scenario[DriveParams]) -> Driven:
-    """Plan and drive one scenario headless."""
-    task = DriveTask()
-    plan, grid = task.plan(sc)
-    try:
-        setup = task.setup(sc, (plan, grid))
-    except NoPath as err:
-        metrics: Metrics = {**plan.metrics, "reached_goal": False}
-        return Driven(metrics, np.zeros((0, 2)), np.zeros((0, 2)), str(err))
-    arrays = simulate(setup, sc, HEADLESS)
-    metrics = task.measure(sc, setup, arrays)
-    return Driven(metrics, plan.path, arrays["pos/base/center"][:, :2].copy(), task.where(metrics, arrays))
+def driven(run: RowRun) -> Driven:
+    """A drive's outcome from its run."""
+    m = run.measured.metrics if run.measured is not None else None
+    planned: Planned | None = run.state
+    path = planned.plan.path if planned is not None and len(planned.plan.path) else np.zeros((0, 2))
+    track = run.log["pos/base/center"][:, :2].copy() if run.log else np.zeros((0, 2))
+    reason = run.measured.hint if run.measured is not None else run.failure
+    return Driven(m, path, track, reason)
 
 
 def _time(d: Driven) -> float:
-    t = d.metrics.get("time_to_goal_s")
-    return float(t) if isinstance(t, (int, float)) and d.metrics.get("reached_goal") else float("inf")
+    m = d.metrics
+    return float(m.time_to_goal_s) if m is not None and m.reached_goal and m.time_to_goal_s is not None else math.inf
 
 
-class DriveCompareTask:
+def row_of(d: Driven, rank: int) -> DriveRowMetrics:
+    """The table's measures of one drive."""
+    m = d.metrics
+    return DriveRowMetrics(
+        path_found=m.plan.path_found if m else None, path_length_m=m.plan.path_length_m if m else None,
+        driven_length_m=m.driven_length_m if m else None, time_to_goal_s=m.time_to_goal_s if m else None,
+        time_beyond_cruise_s=m.time_beyond_cruise_s if m else None, sharp_turns=m.sharp_turns if m else None,
+        peak_yaw_rate_rad_s=m.peak_yaw_rate_rad_s if m else None,
+        driven_min_clearance_m=m.driven_min_clearance_m if m else None,
+        base_obstacle_contacts=m.base_obstacle_contacts if m else None, goal_error_m=m.goal_error_m if m else None,
+        reached_goal=m.reached_goal if m else None, rank=rank)
+
+
+class DriveCompareTask(SweepTask[DriveCompareParams, DriveTable, DriveCompareMetrics], name="drive-compare"):
     """``task = "drive-compare"``."""
 
-    name: ClassVar[str] = "drive-compare"
-    sweep: ClassVar[bool] = True  # many runs, each headless: nothing single to watch live
-    Params: ClassVar[type] = DriveCompareParams
+    row_task: ClassVar[SimulatedTask[Any, Any, Any]] = DriveTask()
 
     def validate(self, scenario: Scenario[DriveCompareParams]) -> None:
         drives = drive_scenarios(scenario)
         names = [sc.name for sc in drives]
         for k, claim in enumerate(scenario.params.claims):
-            for key in ("faster", "slower"):
-                if getattr(claim, key) not in names:
+            for key, value in (("faster", claim.faster), ("slower", claim.slower)):
+                if value not in names:
                     raise ScenarioError(f"{scenario.source}: key 'claims[{k}].{key}': expected one of the drives "
-                                        f"({', '.join(names)}), got {getattr(claim, key)!r}")
+                                        f"({', '.join(names)}), got {value!r}")
 
-    def metric_names(self, scenario: Scenario[DriveCompareParams]) -> set[str]:
-        names = {"drives", "drives_reached_goal", "drives_touching", "fastest", "claims_agreeing",
-                 "claims_disagreeing"}
-        for i in range(1, len(scenario.params.drives) + 1):
-            names |= {f"drive_{i}_{m}" for m in DRIVE_METRICS} | {f"drive_{i}_rank"}
-        for k in range(1, len(scenario.params.claims) + 1):
-            names |= {f"claim_{k}_agrees", f"claim_{k}_margin_s", f"claim_{k}_from_turning_s"}
-        return names
+    def rows(self, scenario: Scenario[DriveCompareParams]) -> list[Scenario[Any]]:
+        return list(drive_scenarios(scenario))
 
-    def run(self, scenario: Scenario[DriveCompareParams], ctx: RunContext) -> TaskResult:
+    def jobs(self, scenario: Scenario[DriveCompareParams]) -> int:
+        return scenario.params.jobs
+
+    def combine(self, scenario: Scenario[DriveCompareParams],
+                rows: Sequence[RowRun]) -> tuple[DriveTable, Measured[DriveCompareMetrics]]:
         p = scenario.params
-        drives = drive_scenarios(scenario)
-        backend = LocalBackend(min(p.jobs or ctx.jobs or available_cpus(), len(drives)))
-        try:
-            results: list[Driven] = backend.map(_drive, drives)
-        finally:
-            backend.close()
-        if ctx.progress is not None:
-            ctx.progress(1.0)
-        names = [sc.name for sc in drives]
-        order = sorted(range(len(drives)), key=lambda i: (_time(results[i]), i))
-        metrics: Metrics = {"drives": len(drives)}
-        for rank, i in enumerate(order, start=1):
-            for key in DRIVE_METRICS:
-                metrics[f"drive_{i + 1}_{key}"] = results[i].metrics.get(key)
-            metrics[f"drive_{i + 1}_rank"] = rank
-        metrics["drives_reached_goal"] = sum(bool(r.metrics.get("reached_goal")) for r in results)
-        metrics["drives_touching"] = sum(bool(r.metrics.get("base_obstacle_contacts")) for r in results)
-        metrics["fastest"] = names[order[0]] if np.isfinite(_time(results[order[0]])) else None
-        verdicts = []
+        names = [sc.name for sc in self.rows(scenario)]
+        results = [driven(r) for r in rows]
+        order = sorted(range(len(results)), key=lambda i: (_time(results[i]), i))
+        ranks = {i: rank for rank, i in enumerate(order, start=1)}
+        claims: dict[str, ClaimMetrics] = {}
         for k, claim in enumerate(p.claims, start=1):
             fast, slow = results[names.index(claim.faster)], results[names.index(claim.slower)]
-            both = np.isfinite(_time(fast)) and np.isfinite(_time(slow))
-            metrics[f"claim_{k}_agrees"] = bool(_time(fast) < _time(slow)) if both else None
-            metrics[f"claim_{k}_margin_s"] = round(_time(slow) - _time(fast), 9) if both else None
+            both = math.isfinite(_time(fast)) and math.isfinite(_time(slow))
             # The part of the margin not explained by the tracks' lengths at cruise speed: turning and slowing.
-            metrics[f"claim_{k}_from_turning_s"] = (
-                float(slow.metrics["time_beyond_cruise_s"]) - float(fast.metrics["time_beyond_cruise_s"])  # type: ignore[arg-type]
-                if both else None)
-            verdicts.append(metrics[f"claim_{k}_agrees"])
-        metrics["claims_agreeing"] = sum(v is True for v in verdicts)
-        metrics["claims_disagreeing"] = sum(v is False for v in verdicts)
-        files: list[str] = []
-        if ctx.out_dir is not None:
-            files += write_tables(ctx, names, results, order, p.claims, metrics)
-            original, _ = cspace_of(drives[0].params, drives[0].source)
-            files.append(plots.plot_drive_compare(
-                original, [(_label(names[i], results[i]), results[i].track) for i in order if len(results[i].track)],
-                ctx.out_dir))
-        best = names[order[0]]
-        summary = (f"{len(drives)} drives in physics, {metrics['drives_reached_goal']} reached the goal; fastest: "
-                   f"{best} ({cell(results[order[0]].metrics.get('time_to_goal_s'))} s); "
-                   f"{metrics['claims_disagreeing']} of the lab's claims contradicted: see drive_compare.md")
+            turning = None
+            if both and fast.metrics is not None and slow.metrics is not None:
+                turning = (slow.metrics.time_beyond_cruise_s or 0.0) - (fast.metrics.time_beyond_cruise_s or 0.0)
+            claims[str(k)] = ClaimMetrics(bool(_time(fast) < _time(slow)) if both else None,
+                                          round(_time(slow) - _time(fast), 9) if both else None, turning)
+        verdicts = [c.agrees for c in claims.values()]
+        metrics = DriveCompareMetrics(
+            drives=len(results),
+            drives_reached_goal=sum(bool(r.metrics and r.metrics.reached_goal) for r in results),
+            drives_touching=sum(bool(r.metrics and r.metrics.base_obstacle_contacts) for r in results),
+            fastest=names[order[0]] if math.isfinite(_time(results[order[0]])) else None,
+            claims_agreeing=sum(v is True for v in verdicts),
+            claims_disagreeing=sum(v is False for v in verdicts),
+            drive={str(i + 1): row_of(results[i], ranks[i]) for i in range(len(results))},
+            claim=claims,
+        )
         failed = [f"{names[i]}: {r.reason}" for i, r in enumerate(results) if r.reason]
-        return TaskResult(metrics=metrics, files=files, summary=summary, hint="; ".join(failed) or None,
-                          sim_time_s=sum(sc.params.duration_s for sc in drives))
+        original = cspace_of(self.rows(scenario)[0].params, scenario.source)[0]
+        table = DriveTable(tuple(names), tuple(results), tuple(order), original)
+        return table, Measured(metrics, hint="; ".join(failed) or None)
+
+    def summary(self, params: DriveCompareParams, metrics: DriveCompareMetrics) -> str:
+        first = next(i for i, r in metrics.drive.items() if r.rank == 1)
+        name = metrics.fastest or Path(params.drives[int(first) - 1]).stem
+        return (f"{metrics.drives} drives in physics, {metrics.drives_reached_goal} reached the goal; fastest: "
+                f"{name} ({cell(metrics.drive[first].time_to_goal_s)} s); "
+                f"{metrics.claims_disagreeing} of the lab's claims contradicted: see drive_compare.md")
+
+    def write_files(self, params: DriveCompareParams, out_dir: Path,
+                    outcome: Outcome[Any, DriveCompareMetrics]) -> list[str]:
+        table = outcome.state
+        assert isinstance(table, DriveTable)
+        names, results, order = list(table.names), list(table.results), list(table.order)
+        files = write_tables(out_dir, names, results, order, params.claims, outcome.measured.metrics)
+        return files + [plots.plot_drive_compare(
+            table.original, [(_label(names[i], results[i]), results[i].track) for i in order
+                             if len(results[i].track)], out_dir)]
 
 
 def _label(name: str, d: Driven) -> str:
-    t = d.metrics.get("time_to_goal_s")
-    return f"{name}: {cell(t, digits=1)} s" if d.metrics.get("reached_goal") else f"{name}: goal not reached"
+    m = d.metrics
+    if m is not None and m.reached_goal:
+        return f"{name}: {cell(m.time_to_goal_s, digits=1)} s"
+    return f"{name}: goal not reached"
 
 
-def write_tables(ctx: RunContext, names: list[str], results: list[Driven], order: list[int],
-                 claims: tuple[Claim, ...], metrics: Metrics) -> list[str]:
+def write_tables(out_dir: Path, names: list[str], results: list[Driven], order: list[int],
+                 claims: tuple[Claim, ...], metrics: DriveCompareMetrics) -> list[str]:
     """``drive_compare.csv`` (every drive's measures) and ``drive_compare.md`` (ranked by time to goal, then the
     lab's claims judged)."""
-    assert ctx.out_dir is not None
     buf = io.StringIO()
     writer = csv.writer(buf)
-    writer.writerow(["rank", "drive", *DRIVE_METRICS, "where_it_went_wrong"])
+    writer.writerow(["rank", "drive", *COLUMNS, "where_it_went_wrong"])
     md = ["| rank | drive | planned [m] | driven [m] | time to goal [s] | of which beyond cruise [s] | turns > 30° "
           "| peak yaw rate [rad/s] | driven clearance [m] | contacts | goal error [m] |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for rank, i in enumerate(order, start=1):
-        m = results[i].metrics
-        writer.writerow([rank, names[i], *(m.get(k) for k in DRIVE_METRICS), results[i].reason or ""])
-        md.append(f"| {rank} | `{names[i]}` | {cell(m.get('path_length_m'))} | {cell(m.get('driven_length_m'))} "
-                  f"| {cell(m.get('time_to_goal_s')) if m.get('reached_goal') else 'not reached'} "
-                  f"| {cell(m.get('time_beyond_cruise_s'))} | {cell(m.get('sharp_turns'))} "
-                  f"| {cell(m.get('peak_yaw_rate_rad_s'))} "
-                  f"| {cell(m.get('driven_min_clearance_m'), digits=3)} | {cell(m.get('base_obstacle_contacts'))} "
-                  f"| {cell(m.get('goal_error_m'), digits=3)} |")
+        r = metrics.drive[str(i + 1)]
+        row = r.flat()
+        writer.writerow([rank, names[i], *(row[k] for k in COLUMNS), results[i].reason or ""])
+        md.append(f"| {rank} | `{names[i]}` | {cell(r.path_length_m)} | {cell(r.driven_length_m)} "
+                  f"| {cell(r.time_to_goal_s) if r.reached_goal else 'not reached'} "
+                  f"| {cell(r.time_beyond_cruise_s)} | {cell(r.sharp_turns)} | {cell(r.peak_yaw_rate_rad_s)} "
+                  f"| {cell(r.driven_min_clearance_m, digits=3)} | {cell(r.base_obstacle_contacts)} "
+                  f"| {cell(r.goal_error_m, digits=3)} |")
     if claims:
         md += ["", "| the lab's claim | faster | slower | margin [s] | of it from turning and slowing [s] | MuJoCo |",
                "|---|---|---|---|---|---|"]
         for k, c in enumerate(claims, start=1):
-            agrees = metrics[f"claim_{k}_agrees"]
-            verdict = "not measured (a drive did not reach the goal)" if agrees is None else (
-                "agrees" if agrees else "**disagrees**")
+            judged = metrics.claim[str(k)]
+            verdict = "not measured (a drive did not reach the goal)" if judged.agrees is None else (
+                "agrees" if judged.agrees else "**disagrees**")
             md.append(f"| {c.lab or 'not recorded'} | `{c.faster}` | `{c.slower}` "
-                      f"| {cell(metrics[f'claim_{k}_margin_s'])} | {cell(metrics[f'claim_{k}_from_turning_s'])} "
-                      f"| {verdict} |")
-    write_text_atomic(ctx.out_dir / "drive_compare.csv", buf.getvalue())
-    write_text_atomic(ctx.out_dir / "drive_compare.md", "\n".join(md) + "\n")
+                      f"| {cell(judged.margin_s)} | {cell(judged.from_turning_s)} | {verdict} |")
+    write_text_atomic(out_dir / "drive_compare.csv", buf.getvalue())
+    write_text_atomic(out_dir / "drive_compare.md", "\n".join(md) + "\n")
     return ["drive_compare.csv", "drive_compare.md"]

@@ -2,7 +2,7 @@
 
 Every row applies the same Kp/Ki/Kd to all three joints and steps the joint reference from ``home`` to
 the IK solution of ``sweep.step_xyz_m`` (a step, not a smooth move, so the classic step measures apply).
-Rows run in parallel on local workers (``dezniro.workers``). Outputs: ``gain_sweep.csv``, ``gain_sweep.md``
+The runner runs the rows (on local workers, as every sweep's). Outputs: ``gain_sweep.csv``, ``gain_sweep.md``
 and one overlay plot per joint; the verdict of each row comes from its measurements (dezniro.metrics.step_response).
 """
 
@@ -11,9 +11,10 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import mujoco
 import numpy as np
@@ -21,8 +22,9 @@ from numpy.typing import NDArray
 
 from dezniro import plots
 from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP
-from dezniro.errors import ScenarioError, SimulationDiverged, UnreachablePose
+from dezniro.errors import ScenarioError, UnreachablePose
 from dezniro.io import write_text_atomic
+from dezniro.metrics.record import MetricsRecord, family
 from dezniro.metrics.step_response import (
     ENERGY_GROWTH,
     STILL_MOVING_FRACTION,
@@ -35,9 +37,16 @@ from dezniro.metrics.step_response import (
 )
 from dezniro.scenario import Scenario
 from dezniro.scenes.asset import ModelConfig
-from dezniro.tasks.arm import JOINTS, ArmTargetsParams, ArmTargetsTask, ControllerConfig, TargetsConfig, Vec3
-from dezniro.tasks.base import HEADLESS, Arrays, Metrics, RunContext, Setup, SimulationParams, TaskResult, simulate
-from dezniro.workers.backends import LocalBackend, available_cpus
+from dezniro.tasks.arm import (
+    JOINTS,
+    ArmState,
+    ArmTargetsParams,
+    ArmTargetsTask,
+    ControllerConfig,
+    TargetsConfig,
+    Vec3,
+)
+from dezniro.tasks.base import Measured, Outcome, RowRun, SimulatedTask, SimulationParams, SweepTask
 
 Gain = float | Vec3  # one gain for every joint, or one per joint (q0, q1, q2)
 
@@ -107,19 +116,15 @@ def row_scenario(scenario: Scenario[GainSweepParams], row: GainRow) -> Scenario[
     return scenario.with_params(params)
 
 
-def _run_row(scenario: Scenario[ArmTargetsParams]) -> dict[str, NDArray[np.float64]]:
-    """One row's log. A row whose simulation diverges is a result, not a crash of the sweep: its log up to
-    the divergence, held at the last good state (so every row's arrays have one length), and ``diverged_s``."""
-    setup = ArmTargetsTask().setup(scenario)
+def row_arrays(scenario: Scenario[ArmTargetsParams], run: RowRun) -> dict[str, NDArray[np.float64]]:
+    """One row's arrays: its log, held at the last good state after a divergence (so every row's arrays have
+    one length), its joint reference, ``diverged_s`` (NaN: it did not), and the loop's energy V (kinetic +
+    gravity + the PD's spring) with its growth against the step's: growth means instability."""
+    arrays = dict(run.log)
     n = round(scenario.params.duration_s / scenario.params.control_dt_s) + 1
-    try:
-        arrays = simulate(setup, scenario, HEADLESS)
-        diverged_s = math.nan
-    except SimulationDiverged:
-        arrays = setup.logger.arrays()
+    if run.diverged_s is not None:
         good = np.all(np.isfinite(arrays["qpos"]), axis=1) & np.all(np.isfinite(arrays["qvel"]), axis=1)
         last = int(np.flatnonzero(good)[-1]) if good.any() else 0
-        diverged_s = float(arrays["time"][last])
         dt = scenario.params.control_dt_s
         padded: dict[str, NDArray[np.float64]] = {}
         for key, a in arrays.items():
@@ -130,12 +135,13 @@ def _run_row(scenario: Scenario[ArmTargetsParams]) -> dict[str, NDArray[np.float
             else:
                 padded[key] = np.concatenate([a[: last + 1], np.repeat(a[last : last + 1], n - last - 1, axis=0)])
         arrays = padded
-    arrays["target/q_ref"] = setup.extra["q_ref"][: len(arrays["time"])]
-    arrays["diverged_s"] = np.array(diverged_s)
-    # The loop's energy V (kinetic + gravity + the PD's spring) against the step's: growth means instability.
+    state: ArmState = run.state
+    arrays["target/q_ref"] = state.q_ref[: len(arrays["time"])]
+    arrays["diverged_s"] = np.array(math.nan if run.diverged_s is None else run.diverged_s)
     q_goal = arrays["target/q_ref"][-1]
     kp = scenario.params.controller.kp
-    model = setup.episode.model
+    model = run.model
+    assert model is not None
     limit = motor_limits(model)
     v = loop_energy(model, arrays["qpos"], arrays["qvel"], kp, q_goal, limit)
     v_goal = float(loop_energy(model, q_goal[None, :], np.zeros((1, len(q_goal))), kp, q_goal, limit)[0])
@@ -161,16 +167,6 @@ def video_row(scenario: Scenario[GainSweepParams]) -> Scenario[ArmTargetsParams]
     return row_scenario(scenario, sweep.rows[(sweep.video_row or len(sweep.rows)) - 1])
 
 
-def simulate_rows(row_scenarios: list[Scenario[ArmTargetsParams]], jobs: int) -> list[dict[str, NDArray[np.float64]]]:
-    """Simulate every row on ``jobs`` local workers (0: one per CPU this process may use); each row is
-    independent and deterministic."""
-    backend = LocalBackend(min(jobs or available_cpus(), len(row_scenarios)))
-    try:
-        return backend.map(_run_row, row_scenarios)
-    finally:
-        backend.close()
-
-
 def row_label(i: int, row: GainRow) -> str:
     """``Kp/Ki/Kd`` as the lab's tables write it: one triple for every joint, or Kp/Kd per joint (with Ki
     where any is set)."""
@@ -182,12 +178,61 @@ def row_label(i: int, row: GainRow) -> str:
     return ", ".join(f"{p:g}/{d:g}" for p, d in zip(kp, kd))
 
 
-class GainSweepTask:
+@dataclass(frozen=True)
+class JointRowMetrics(MetricsRecord):
+    """One joint's step response in a row."""
+
+    overshoot_pct: float | None
+    rise_time_s: float | None
+    settling_time_s: float | None
+    steady_state_error_rad: float
+    itae_rad_s2: float
+    settled: bool
+
+
+@dataclass(frozen=True)
+class LabAgreement(MetricsRecord):
+    """Whether a class MuJoCo shows is the one the lab's words name (rows where the lab recorded a verdict)."""
+
+    agrees_with_lab: bool
+
+
+@dataclass(frozen=True)
+class GainRowMetrics(MetricsRecord):
+    """One row: unstable (from its measures or its energy), when it diverged [s], its energy growth (None for a
+    PID row), the lab's verdict judged, and every joint's step response."""
+
+    unstable: bool
+    diverged_s: float | None
+    energy_growth: float | None
+    lab: LabAgreement | None = None
+    joints: Mapping[str, JointRowMetrics] = family("{}_")
+
+
+@dataclass(frozen=True)
+class GainSweepMetrics(MetricsRecord):
+    """The gain table's metrics."""
+
+    rows: int
+    rows_settled: int
+    rows_agreeing: int
+    rows_disagreeing: int
+    row: Mapping[str, GainRowMetrics] = family("row_{}_")
+
+
+@dataclass(frozen=True)
+class GainTable:
+    """What the table's files show: every row's joint responses, its classes, and its arrays."""
+
+    responses: tuple[tuple[StepResponse, ...], ...]
+    classes: tuple[tuple[RowClass, ...], ...]
+    runs: tuple[dict[str, NDArray[np.float64]], ...]
+
+
+class GainSweepTask(SweepTask[GainSweepParams, GainTable, GainSweepMetrics], name="arm-gain-sweep"):
     """``task = "arm-gain-sweep"``."""
 
-    name: ClassVar[str] = "arm-gain-sweep"
-    sweep: ClassVar[bool] = True  # many runs, each headless: nothing single to watch live
-    Params: ClassVar[type] = GainSweepParams
+    row_task: ClassVar[SimulatedTask[Any, Any, Any]] = ArmTargetsTask()
 
     def validate(self, scenario: Scenario[GainSweepParams]) -> None:
         p = scenario.params
@@ -203,79 +248,44 @@ class GainSweepTask:
         except UnreachablePose as err:  # the row's target is the sweep's step: name the sweep's own key
             raise UnreachablePose(str(err).replace("key 'targets.xyz_m[0]'", "key 'sweep.step_xyz_m'")) from None
 
-    def metric_names(self, scenario: Scenario[GainSweepParams]) -> set[str]:
-        rows = scenario.params.sweep.rows
-        names = {"rows", "rows_settled", "rows_agreeing", "rows_disagreeing"}
-        for i, row in enumerate(rows, start=1):
-            names |= {f"row_{i}_unstable", f"row_{i}_diverged_s", f"row_{i}_energy_growth"}
-            if row.lab_class is not None:
-                names.add(f"row_{i}_agrees_with_lab")
-            for j in JOINTS:
-                for m in ("overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error_rad", "itae_rad_s2"):
-                    names.add(f"row_{i}_{j}_{m}")
-                names.add(f"row_{i}_{j}_settled")
-        return names
+    def rows(self, scenario: Scenario[GainSweepParams]) -> list[Scenario[Any]]:
+        return [row_scenario(scenario, row) for row in scenario.params.sweep.rows]
 
-    def setup(self, scenario: Scenario[GainSweepParams]) -> Setup:
-        """One run of the sweep: its video row's (a sweep is many episodes; an environment steps one)."""
-        return ArmTargetsTask().setup(video_row(scenario))
+    def jobs(self, scenario: Scenario[GainSweepParams]) -> int:
+        return scenario.params.sweep.jobs
 
-    def measure(self, scenario: Scenario[GainSweepParams], setup: Setup, arrays: Arrays) -> Metrics:
-        """The video row's arm metrics (the sweep's own metrics need every row: see ``run``)."""
-        return ArmTargetsTask().measure(video_row(scenario), setup, arrays)
+    def video_row(self, scenario: Scenario[GainSweepParams]) -> Scenario[Any]:
+        return video_row(scenario)
 
-    def run(self, scenario: Scenario[GainSweepParams], ctx: RunContext) -> TaskResult:
-        p = scenario.params
-        sweep: SweepConfig = p.sweep
-        row_scenarios = [row_scenario(scenario, row) for row in sweep.rows]
-        runs = simulate_rows(row_scenarios, sweep.jobs or ctx.jobs)
-        if ctx.progress is not None:
-            ctx.progress(1.0)
-        responses: list[list[StepResponse]] = []
+    def combine(self, scenario: Scenario[GainSweepParams],
+                rows: Sequence[RowRun]) -> tuple[GainTable, Measured[GainSweepMetrics]]:
+        sweep: SweepConfig = scenario.params.sweep
+        runs = [row_arrays(sc, r) for sc, r in zip(self.rows(scenario), rows)]
+        responses: list[tuple[StepResponse, ...]] = []
         classes: list[tuple[RowClass, ...]] = []
         for arrays in runs:
             t, q, q_ref = arrays["time"], arrays["qpos"], arrays["target/q_ref"]
-            responses.append([measure(t, q[:, j], float(q_ref[-1, j])) for j in range(len(JOINTS))])
+            responses.append(tuple(measure(t, q[:, j], float(q_ref[-1, j])) for j in range(len(JOINTS))))
             diverged = math.isfinite(float(arrays["diverged_s"]))
             grows = float(arrays["energy_growth"]) > ENERGY_GROWTH  # NaN (a PID row): not judged by energy
-            classes.append(row_classes(responses[-1], sweep.slow_settling_s, diverged, grows))
-        metrics: Metrics = {"rows": len(sweep.rows)}
-        agreeing = disagreeing = 0
-        for i, (row, arrays, found) in enumerate(zip(sweep.rows, runs, classes), start=1):
+            classes.append(row_classes(list(responses[-1]), sweep.slow_settling_s, diverged, grows))
+        out: dict[str, GainRowMetrics] = {}
+        for i, (row, arrays, found, per_joint) in enumerate(zip(sweep.rows, runs, classes, responses), start=1):
             diverged_s = float(arrays["diverged_s"])
-            metrics[f"row_{i}_diverged_s"] = diverged_s if math.isfinite(diverged_s) else None
-            metrics[f"row_{i}_unstable"] = "unstable" in found
             growth = float(arrays["energy_growth"])
-            metrics[f"row_{i}_energy_growth"] = None if math.isnan(growth) else growth
-            if row.lab_class is not None:
-                agrees = row.lab_class in found
-                metrics[f"row_{i}_agrees_with_lab"] = agrees
-                agreeing += agrees
-                disagreeing += not agrees
-        metrics["rows_agreeing"] = agreeing
-        metrics["rows_disagreeing"] = disagreeing
-        settled_rows = 0
-        for i, per_joint in enumerate(responses, start=1):
-            for j, r in zip(JOINTS, per_joint):
-                metrics[f"row_{i}_{j}_overshoot_pct"] = r.overshoot_pct
-                metrics[f"row_{i}_{j}_rise_time_s"] = r.rise_time_s
-                metrics[f"row_{i}_{j}_settling_time_s"] = r.settling_time_s
-                metrics[f"row_{i}_{j}_steady_state_error_rad"] = r.steady_state_error_rad
-                metrics[f"row_{i}_{j}_itae_rad_s2"] = r.itae_rad_s2
-                metrics[f"row_{i}_{j}_settled"] = r.settled
-            settled_rows += all(r.settled for r in per_joint)
-        metrics["rows_settled"] = settled_rows
-        files: list[str] = []
-        spec = None
-        if ctx.out_dir is not None:
-            files += write_tables(ctx.out_dir, sweep.rows, responses, classes)
-            files += plots.plot_sweep(runs, [row_label(i, r) for i, r in enumerate(sweep.rows)], JOINTS, ctx.out_dir)
-            shown = video_row(scenario)
-            setup = ArmTargetsTask().setup(shown)
-            if ctx.video:
-                simulate(setup, shown, RunContext(out_dir=ctx.out_dir, video=True))
-            spec = setup.spec
-        arrays_out: dict[str, NDArray[np.float64]] = {
+            out[str(i)] = GainRowMetrics(
+                unstable="unstable" in found,
+                diverged_s=diverged_s if math.isfinite(diverged_s) else None,
+                energy_growth=None if math.isnan(growth) else growth,
+                lab=LabAgreement(row.lab_class in found) if row.lab_class is not None else None,
+                joints={j: JointRowMetrics(r.overshoot_pct, r.rise_time_s, r.settling_time_s,
+                                           r.steady_state_error_rad, r.itae_rad_s2, r.settled)
+                        for j, r in zip(JOINTS, per_joint)})
+        judged = [m.lab.agrees_with_lab for m in out.values() if m.lab is not None]
+        settled = sum(all(r.settled for r in per_joint) for per_joint in responses)
+        metrics = GainSweepMetrics(rows=len(sweep.rows), rows_settled=settled, rows_agreeing=sum(judged),
+                                   rows_disagreeing=len(judged) - sum(judged), row=out)
+        references: dict[str, NDArray[np.float64]] = {
             "time": runs[0]["time"],
             "qpos": np.stack([r["qpos"] for r in runs]),
             "qvel": np.stack([r["qvel"] for r in runs]),
@@ -287,11 +297,22 @@ class GainSweepTask:
             "gains": np.array([[r.per_joint(r.kp), r.per_joint(r.ki), r.per_joint(r.kd)] for r in sweep.rows]),
             "energy_j": np.stack([r["energy_j"] for r in runs]),
         }
-        judged = agreeing + disagreeing
-        lab = f"; MuJoCo agrees with the lab on {agreeing} of {judged}" if judged else ""
-        summary = f"{len(sweep.rows)} rows measured, {settled_rows} settled on every joint{lab}: see gain_sweep.md"
-        return TaskResult(metrics=metrics, arrays=arrays_out, spec=spec, files=files, summary=summary,
-                          sim_time_s=p.duration_s * len(sweep.rows))
+        return GainTable(tuple(responses), tuple(classes), tuple(runs)), Measured(metrics, references)
+
+    def summary(self, params: GainSweepParams, metrics: GainSweepMetrics) -> str:
+        judged = metrics.rows_agreeing + metrics.rows_disagreeing
+        lab = f"; MuJoCo agrees with the lab on {metrics.rows_agreeing} of {judged}" if judged else ""
+        return (f"{metrics.rows} rows measured, {metrics.rows_settled} settled on every joint{lab}: "
+                "see gain_sweep.md")
+
+    def write_files(self, params: GainSweepParams, out_dir: Path,
+                    outcome: Outcome[Any, GainSweepMetrics]) -> list[str]:
+        table = outcome.state
+        assert isinstance(table, GainTable)
+        rows = params.sweep.rows
+        files = write_tables(out_dir, rows, [list(r) for r in table.responses], list(table.classes))
+        return files + plots.plot_sweep(list(table.runs), [row_label(i, r) for i, r in enumerate(rows)], JOINTS,
+                                        out_dir)
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:

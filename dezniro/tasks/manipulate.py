@@ -8,9 +8,9 @@ MuJoCo's contacts and the brick's pose (``dezniro.metrics.manipulation``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -19,24 +19,31 @@ from dezniro.control.groups import GroupedController
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError
 from dezniro.metrics import manipulation
+from dezniro.metrics.record import MetricsRecord, family
 from dezniro.names import compile_spec, names, resolve
 from dezniro.robots.actuators import ArmActuation
 from dezniro.robots.denir import ARM_JOINTS, ARMS, DenirConfig, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
-from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, SpongeConfig, WallConfig, start_pose
+from dezniro.scenes.objects import (
+    BrickConfig,
+    FreeStarts,
+    ObjectsConfig,
+    SphereConfig,
+    SpongeConfig,
+    WallConfig,
+)
 from dezniro.sim.episode import Episode
 from dezniro.sim.loop import Controller
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.tasks.base import (
     Arrays,
-    Metrics,
-    RunContext,
-    Setup,
+    Built,
+    Measured,
+    RowRun,
+    SimulatedTask,
     SimulationParams,
-    TaskResult,
     compile_checked,
-    simulate_and_measure,
 )
 
 ArmController = Literal["sequence", "hold"]
@@ -89,11 +96,32 @@ def probes(p: ManipulateParams) -> manipulation.Probes:
                                grippers={side: pad_geoms(side) for side in ARMS})
 
 
-class ManipulateTask:
-    """``task = "manipulate"``."""
+@dataclass(frozen=True)
+class ManipulateMetrics(MetricsRecord):
+    """The manipulation task's metrics (``dezniro.metrics.manipulation`` for the object's and the hands'):
+    where the object ends and how it got there, the arms' contacts, and each joint's peak torque [N·m]."""
 
-    name: ClassVar[str] = "manipulate"
-    Params: ClassVar[type] = ManipulateParams
+    object: manipulation.ObjectMotion
+    arm_arm_contacts: int
+    arm_table_contacts: int
+    sequence_s: float
+    placements_as_planned: bool
+    unreachable: bool = False
+    peak_torque_Nm: Mapping[str, float] = family("peak_torque_{}_Nm")
+
+
+@dataclass(frozen=True)
+class ManipulateState:
+    """What the measurement needs of the build: the goal's position on the table [m], when the sequence ends
+    [s], and each arm joint's dof address by ``<side>_<joint>``."""
+
+    target_xy_m: tuple[float, float]
+    sequence_s: float
+    dofs: Mapping[str, int]
+
+
+class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, ManipulateMetrics], name="manipulate"):
+    """``task = "manipulate"``."""
 
     def validate(self, scenario: Scenario[ManipulateParams]) -> None:
         p = scenario.params
@@ -132,17 +160,7 @@ class ManipulateTask:
             raise ScenarioError(f"{src}: key 'goal.target': no site named '{p.goal.target}'; the table's: {valid}")
         compile_checked(world.spec, scenario, p.control_dt_s)
 
-    def metric_names(self, scenario: Scenario[ManipulateParams]) -> set[str]:
-        names = {
-            "brick_target_error_m", "brick_tilt_deg", "brick_upside_down", "brick_final_z_m", "lifts", "landings",
-            "drops", "unsupported_s", "brick_touched_floor", "arm_arm_contacts", "arm_table_contacts",
-            "duration_s", "sequence_s", "both_held_s", "left_touches_after_handover", "right_holds_at_end",
-            "unreachable", "placements_as_planned",
-        }
-        names |= {f"peak_torque_{side}_{j}_Nm" for side in ARMS for j in ARM_JOINTS}
-        return names
-
-    def setup(self, scenario: Scenario[ManipulateParams]) -> Setup:
+    def build(self, scenario: Scenario[ManipulateParams]) -> Built[ManipulateState]:
         """Build the world, solve the sequence, give each group its controller, wire the contact probes.
 
         Raises:
@@ -170,51 +188,38 @@ class ManipulateTask:
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
             key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
         watch.update(table.arm_contact_pairs(model))
-        free: dict[str, BrickConfig | SpongeConfig] = {o.name: o for o in p.bricks}
-        free.update({o.name: o for o in p.sponges})
-        free_qpos = {name: int(model.jnt_qposadr[model.joint(name).id]) for name in free}
+        starts = FreeStarts.of(model, (*p.bricks, *p.sponges))
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
             data.qpos[:] = q_arms
-            for name, obj in free.items():
-                pos, quat = start_pose(obj, seed)
-                a = free_qpos[name]
-                data.qpos[a:a + 3] = pos
-                data.qpos[a + 3:a + 7] = quat
+            starts.apply(data, seed)
 
         logger = TrajectoryLogger(sites=(p.goal.object, "left/tcp", "right/tcp"), bodies=(p.goal.object,),
                                   watch_contacts=watch, actuator_forces=True)
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           changes=world.changes, groups=world.groups)
-        return Setup(world.spec, episode, GroupedController(world.groups, controllers), logger,
-                     extra={"t_end": t_end, "target_xy": target_xy})
+        dofs = {f"{side}_{j}": int(model.jnt_dofadr[model.joint(f"{side}/{j}").id]) for side in ARMS
+                for j in ARM_JOINTS}
+        state = ManipulateState((float(target_xy[0]), float(target_xy[1])), float(t_end), dofs)
+        return Built(world.spec, episode, GroupedController(world.groups, controllers), logger, state)
 
-    def measure(self, scenario: Scenario[ManipulateParams], setup: Setup, arrays: Arrays) -> Metrics:
+    def measure(self, params: ManipulateParams, state: ManipulateState, log: Arrays,
+                baselines: Sequence[RowRun] = ()) -> Measured[ManipulateMetrics]:
         """The task metrics from the logged contacts, the object's pose and the actuator forces."""
-        p = scenario.params
-        model = setup.episode.model
-        metrics: Metrics = dict(manipulation.measure(arrays, probes(p), setup.extra["target_xy"], p.control_dt_s))
-        metrics["arm_arm_contacts"] = int(arrays["contacts/arm_arm"].max())
-        metrics["arm_table_contacts"] = int(arrays["contacts/arm_table"].max())
-        metrics["sequence_s"] = round(float(setup.extra["t_end"]), 9)
-        metrics["unreachable"] = False
-        metrics["placements_as_planned"] = metrics["landings"] == p.goal.placements
-        # Peak joint torques [N·m] (servo plus gravity compensation), from the replay's actuator forces.
-        qfrc = arrays["qfrc_actuator"]
-        for side in ARMS:
-            for j in ARM_JOINTS:
-                dof = int(model.jnt_dofadr[model.joint(f"{side}/{j}").id])
-                metrics[f"peak_torque_{side}_{j}_Nm"] = float(np.abs(qfrc[:, dof]).max())
-        return metrics
+        p = params
+        motion = manipulation.measure(log, probes(p), state.target_xy_m, p.control_dt_s)
+        qfrc = log["qfrc_actuator"]  # servo plus gravity compensation, from the actuator forces after each solve
+        return Measured(ManipulateMetrics(
+            object=motion,
+            arm_arm_contacts=int(log["contacts/arm_arm"].max()),
+            arm_table_contacts=int(log["contacts/arm_table"].max()),
+            sequence_s=round(state.sequence_s, 9),
+            placements_as_planned=motion.landings == p.goal.placements,
+            peak_torque_Nm={key: float(np.abs(qfrc[:, dof]).max()) for key, dof in state.dofs.items()},
+        ))
 
-    def run(self, scenario: Scenario[ManipulateParams], ctx: RunContext) -> TaskResult:
-        p = scenario.params
-        done = simulate_and_measure(self, scenario, ctx)
-        if isinstance(done, TaskResult):
-            return done  # unreachable: nothing moved
-        setup, arrays, metrics = done.setup, done.arrays, done.metrics
-        summary = (f"{p.goal.object} ends {float(metrics['brick_target_error_m']) * 100:.1f} cm from {p.goal.target}, "  # type: ignore[arg-type]
-                   f"tilted {float(metrics['brick_tilt_deg']):.1f}°; lifts {metrics['lifts']}, "  # type: ignore[arg-type]
-                   f"landings {metrics['landings']}; arm contacts {metrics['arm_arm_contacts']} arm-arm, "
-                   f"{metrics['arm_table_contacts']} arm-table")
-        return TaskResult(metrics=metrics, arrays=arrays, spec=setup.spec, summary=summary, sim_time_s=p.duration_s)
+    def summary(self, params: ManipulateParams, metrics: ManipulateMetrics) -> str:
+        m, o = metrics, metrics.object
+        return (f"{params.goal.object} ends {o.brick_target_error_m * 100:.1f} cm from {params.goal.target}, "
+                f"tilted {o.brick_tilt_deg:.1f}°; lifts {o.lifts}, landings {o.landings}; arm contacts "
+                f"{m.arm_arm_contacts} arm-arm, {m.arm_table_contacts} arm-table")

@@ -8,12 +8,13 @@ writes ``path.csv``.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,7 @@ from numpy.typing import NDArray
 from dezniro import plots
 from dezniro.errors import ScenarioError
 from dezniro.io import write_text_atomic
+from dezniro.metrics.record import MetricsRecord
 from dezniro.paths import ASSETS_DIR
 from dezniro.plan.clearance import DiscChecker, DistanceField
 from dezniro.plan.grid import Checker, Footprint, OccupancyMap, dilate, load_map
@@ -29,6 +31,7 @@ from dezniro.plan.planners import (
     PLANNERS,
     PathFileConfig,
     Plan,
+    PlannerMetrics,
     PotentialConfig,
     PrmConfig,
     ReferenceConfig,
@@ -39,7 +42,7 @@ from dezniro.plan.planners import (
 )
 from dezniro.plan.reference import reference_length_m
 from dezniro.scenario import Scenario
-from dezniro.tasks.base import Metrics, RunContext, TaskResult
+from dezniro.tasks.base import ComputedTask, Measured, Outcome
 
 Vec2 = tuple[float, float]
 
@@ -196,16 +199,15 @@ def finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def plan_summary(m: Metrics) -> str:
+def plan_summary(m: PlanMetrics) -> str:
     """One line: the path against the optimum, the planning time, the clearance."""
-    if not m.get("path_found"):
-        return f"no path (planned for {float(m['planning_wall_s']):.3f} s)"  # type: ignore[arg-type]
-    ratio = (f" = {float(m['length_ratio']):.3f} x optimal ({float(m['optimal_length_m']):.2f} m)"  # type: ignore[arg-type]
-             if m.get("length_ratio") is not None else "")
-    clearance = (f"min clearance {float(m['min_clearance_m']):+.3f} m"  # type: ignore[arg-type]
-                 if m.get("min_clearance_m") is not None else "no obstacle on the map")
-    return (f"path {float(m['path_length_m']):.2f} m{ratio}, planned in "  # type: ignore[arg-type]
-            f"{float(m['planning_wall_s']):.3f} s, {clearance}")  # type: ignore[arg-type]
+    if not m.path_found or m.path_length_m is None:
+        return f"no path (planned for {m.planning_wall_s:.3f} s)"
+    ratio = (f" = {m.length_ratio:.3f} x optimal ({m.optimal_length_m:.2f} m)"
+             if m.length_ratio is not None and m.optimal_length_m is not None else "")
+    clearance = (f"min clearance {m.min_clearance_m:+.3f} m" if m.min_clearance_m is not None
+                 else "no obstacle on the map")
+    return f"path {m.path_length_m:.2f} m{ratio}, planned in {m.planning_wall_s:.3f} s, {clearance}"
 
 
 def write_path_csv(path_file: Path, path: NDArray[np.float64]) -> None:
@@ -282,14 +284,34 @@ def check_waypoints_free(waypoints: WaypointsConfig, src: Path, cspace: Checker,
             )
 
 
-def plan_metric_names(p: PlanParams) -> set[str]:
-    """The metrics of a plan with the selected planner."""
-    names = {"path_found", "path_length_m", "raw_path_length_m", "optimal_length_m", "length_ratio",
-             "planning_wall_s", "min_clearance_m", "waypoints"}
-    return names | PLANNERS[p.planner.kind].metric_names(planner_config(p))
+@dataclass(frozen=True)
+class PlanMetrics(MetricsRecord):
+    """A plan's metrics: whether a path was found, its length (and before smoothing) against the reference's
+    near-optimal one [m], the planning time [s, wall clock], the path's least clearance from the obstacles
+    [m] (None: no obstacle on the map), its waypoints, and the planner's own measures."""
+
+    path_found: bool
+    path_length_m: float | None
+    raw_path_length_m: float | None
+    optimal_length_m: float | None
+    length_ratio: float | None
+    planning_wall_s: float
+    min_clearance_m: float | None
+    waypoints: int
+    planner: PlannerMetrics
 
 
-def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> tuple[Plan, OccupancyMap]:
+@dataclass(frozen=True)
+class Planned:
+    """A plan as the plan and drive tasks keep it: the planner's output (path, failure, what its figure
+    draws), the map it planned on, and its metrics."""
+
+    plan: Plan
+    original: OccupancyMap
+    metrics: PlanMetrics
+
+
+def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> Planned:
     """Plan with the selected planner, smooth if asked, and measure against the reference."""
     original, space = space_of(p, source, margin_m)
     start, goal = np.array(p.query.start_m), np.array(p.query.goal_m)
@@ -302,39 +324,40 @@ def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> tuple[
     wall = time.perf_counter() - t0
     optimal = optimal_length_m(p, space, margin_m)
     found = bool(len(plan.path))
-    plan.metrics.update({
-        "path_found": found,
-        "path_length_m": path_length(plan.path) if found else None,
-        "raw_path_length_m": path_length(raw) if found else None,
-        "optimal_length_m": optimal if math.isfinite(optimal) else None,  # None: the reference found no path
-        "length_ratio": path_length(plan.path) / optimal if found and math.isfinite(optimal) else None,
-        "planning_wall_s": wall,
-        "min_clearance_m": finite_or_none(min_clearance_m(original, plan.path, p.robot.width_m / 2)) if found else None,
-        "waypoints": len(plan.path),
-    })
-    plan.extra["raw_path"] = raw
-    return plan, original
+    metrics = PlanMetrics(
+        path_found=found,
+        path_length_m=path_length(plan.path) if found else None,
+        raw_path_length_m=path_length(raw) if found else None,
+        optimal_length_m=optimal if math.isfinite(optimal) else None,  # None: the reference found no path
+        length_ratio=path_length(plan.path) / optimal if found and math.isfinite(optimal) else None,
+        planning_wall_s=wall,
+        min_clearance_m=finite_or_none(min_clearance_m(original, plan.path, p.robot.width_m / 2)) if found else None,
+        waypoints=len(plan.path),
+        planner=plan.metrics,
+    )
+    plan.figure = dataclasses.replace(plan.figure, raw_path=raw)
+    return Planned(plan, original, metrics)
 
 
-class PlanTask:
+class PlanTask(ComputedTask[PlanParams, Planned, PlanMetrics], name="plan"):
     """``task = "plan"``: plan on the map, measure, plot; no physics."""
-
-    name: ClassVar[str] = "plan"
-    Params: ClassVar[type] = PlanParams
 
     def validate(self, scenario: Scenario[PlanParams]) -> None:
         validate_plan(scenario.params, scenario.source, 0.0)
 
-    def metric_names(self, scenario: Scenario[PlanParams]) -> set[str]:
-        return plan_metric_names(scenario.params)
+    def compute(self, scenario: Scenario[PlanParams]) -> tuple[Planned, Measured[PlanMetrics]]:
+        planned = make_plan(scenario.params, scenario.source, scenario.seed, 0.0)
+        plan = planned.plan
+        return planned, Measured(planned.metrics, hint=f"{plan.failure}: {plan.hint}" if plan.failure else None)
 
-    def run(self, scenario: Scenario[PlanParams], ctx: RunContext) -> TaskResult:
-        plan, original = make_plan(scenario.params, scenario.source, scenario.seed, 0.0)
+    def summary(self, params: PlanParams, metrics: PlanMetrics) -> str:
+        return plan_summary(metrics)
+
+    def write_files(self, params: PlanParams, out_dir: Path, outcome: Outcome[Any, PlanMetrics]) -> list[str]:
+        planned = outcome.state
+        assert isinstance(planned, Planned)
         files = []
-        if ctx.out_dir is not None:
-            if len(plan.path):
-                write_path_csv(ctx.out_dir / "path.csv", plan.path)
-                files.append("path.csv")
-            files += plots.plot_plan(scenario.params, original, plan, ctx.out_dir)
-        reason_hint = f"{plan.failure}: {plan.hint}" if plan.failure else None
-        return TaskResult(metrics=plan.metrics, files=files, hint=reason_hint, summary=plan_summary(plan.metrics))
+        if len(planned.plan.path):
+            write_path_csv(out_dir / "path.csv", planned.plan.path)
+            files.append("path.csv")
+        return files + plots.plot_plan(params, planned.original, planned.plan, out_dir)

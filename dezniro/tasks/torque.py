@@ -12,10 +12,10 @@ motors' saturated ticks and the arm–arm, arm–table and arm–wall contacts. 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -27,6 +27,7 @@ from dezniro.control.groups import GroupedController
 from dezniro.control.sequence import FINGER_OPEN_M, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.ik import ArmIk
+from dezniro.metrics.record import MetricsRecord, family
 from dezniro.names import compile_spec, subtree_geoms
 from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_qpos, joint_qpos_indices
 from dezniro.scenario import Scenario
@@ -34,10 +35,10 @@ from dezniro.scenes import table
 from dezniro.scenes.objects import (
     TABLE_TOP_Z_M,
     BrickConfig,
+    FreeStarts,
     ObjectsConfig,
     SpongeConfig,
     WallConfig,
-    start_pose,
     wall_bricks,
 )
 from dezniro.sim.episode import Episode
@@ -45,13 +46,13 @@ from dezniro.sim.loop import Controller
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.tasks.base import (
     Arrays,
-    Metrics,
-    RunContext,
-    Setup,
+    Built,
+    Measured,
+    Outcome,
+    RowRun,
+    SimulatedTask,
     SimulationParams,
-    TaskResult,
     compile_checked,
-    simulate_and_measure,
 )
 
 Side = Literal["left", "right"]
@@ -156,11 +157,75 @@ def _check_wall(src: Path, i: int, w: WallConfig) -> None:
                                 "stands under the table; a wall on the floor must be clear of it")
 
 
-class TorqueTask:
-    """``task = "torque"``."""
+@dataclass(frozen=True)
+class ThrowMetrics(MetricsRecord):
+    """The throw: the wall's bricks and how many it lost, the release, where the brick first touched the wall
+    (along its length and above its base [m]), the arm's contacts with it, and whether the wall stood still
+    until the brick came."""
 
-    name: ClassVar[str] = "torque"
-    Params: ClassVar[type] = TorqueParams
+    wall_bricks: int
+    bricks_knocked: int
+    knocked_fraction: float
+    arm_wall_contacts: int
+    wall_hit: bool
+    released: bool
+    release_speed_m_s: float | None
+    release_y_m: float | None
+    first_touch_along_m: float | None
+    first_touch_height_m: float | None
+    wall_settle_m: float
+    wall_moved_before_hit_m: float
+    thrown_on_table: bool
+
+
+@dataclass(frozen=True)
+class WipeMetrics(MetricsRecord):
+    """The wipe: the region's share the sponge's contact patch swept, its normal force while pressed [N], the
+    share of the strokes in contact, its largest tilt, whether the hand still holds it, the strokes' time."""
+
+    coverage_fraction: float
+    normal_force_mean_N: float | None
+    normal_force_min_N: float | None
+    normal_force_max_N: float | None
+    contact_fraction: float
+    sponge_tilt_max_deg: float
+    sponge_held_at_end: bool
+    wipe_s: float
+
+
+@dataclass(frozen=True)
+class TorqueMetrics(MetricsRecord):
+    """The torque task's metrics: every run's, and the throw's or the wipe's."""
+
+    arm_arm_contacts: int
+    arm_table_contacts: int
+    saturated_ticks: int
+    saturated_fraction: float
+    force_stage_s: float
+    force_stage_end_s: float
+    phases_run: int
+    other_arm_drift_m: float
+    duration_s: float
+    unreachable: bool = False
+    peak_torque_Nm: Mapping[str, float] = family("peak_torque_{}_Nm")
+    throw: ThrowMetrics | None = None
+    wipe: WipeMetrics | None = None
+
+
+@dataclass(frozen=True)
+class TorqueState:
+    """What the measurement needs of the build: when the force stage starts [s], the force arm's motor ids and
+    torque limits [N·m], its first finger's actuator, and the thrown object's first dof (or -1)."""
+
+    force_s: float
+    arm_actuators: tuple[int, ...]
+    torque_limits: NDArray[np.float64]
+    finger_actuator: int
+    thrown_dof: int
+
+
+class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="torque"):
+    """``task = "torque"``."""
 
     def validate(self, scenario: Scenario[TorqueParams]) -> None:
         p = scenario.params
@@ -217,21 +282,7 @@ class TorqueTask:
         except ModelError as err:
             raise ModelError(f"{scenario.source}: the objects do not build: {err}") from err
 
-    def metric_names(self, scenario: Scenario[TorqueParams]) -> set[str]:
-        p = scenario.params
-        names = {"arm_arm_contacts", "arm_table_contacts", "saturated_ticks", "saturated_fraction",
-                 "force_stage_s", "force_stage_end_s", "phases_run", "duration_s", "unreachable", "other_arm_drift_m"}
-        names |= {f"peak_torque_{j}_Nm" for j in ARM_JOINTS}
-        if p.throw is not None:
-            names |= {"wall_bricks", "bricks_knocked", "knocked_fraction", "released", "release_speed_m_s",
-                      "release_y_m", "wall_hit", "first_touch_along_m", "first_touch_height_m", "arm_wall_contacts",
-                      "wall_moved_before_hit_m", "wall_settle_m", "thrown_on_table"}
-        if p.wipe is not None:
-            names |= {"coverage_fraction", "normal_force_mean_N", "normal_force_min_N", "normal_force_max_N",
-                      "contact_fraction", "sponge_tilt_max_deg", "sponge_held_at_end", "wipe_s"}
-        return names
-
-    def setup(self, scenario: Scenario[TorqueParams]) -> Setup:
+    def build(self, scenario: Scenario[TorqueParams]) -> Built[TorqueState]:
         """The world, the step timeline (IK), the force controller, the logger.
 
         Raises:
@@ -266,89 +317,80 @@ class TorqueTask:
             watch["sponge_hand"] = ([model.geom(p.wipe.object).id], pads)
             positions.append("sponge_table")
             bodies.append(p.wipe.object)
-        free: dict[str, BrickConfig | SpongeConfig] = {o.name: o for o in p.bricks}
-        free.update({o.name: o for o in p.sponges})
-        free_qpos = {name: int(model.jnt_qposadr[model.joint(name).id]) for name in free}
+        starts = FreeStarts.of(model, (*p.bricks, *p.sponges))
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
             data.qpos[:] = q_start
-            for name, obj in free.items():
-                pos, quat = start_pose(obj, seed)
-                a = free_qpos[name]
-                data.qpos[a:a + 3], data.qpos[a + 3:a + 7] = pos, quat
+            starts.apply(data, seed)
 
         other = "right" if side == "left" else "left"
         logger = TrajectoryLogger(sites=(f"{side}/tcp", f"{other}/tcp"), bodies=tuple(bodies), watch_contacts=watch,
                                   contact_forces=p.wipe is not None, contact_positions=positions)
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           changes=world.changes, groups=world.groups)
-        return Setup(world.spec, episode, GroupedController(world.groups, controllers), logger,
-                     extra={"force_s": force_s})
+        acts = tuple(model.actuator(f"{side}/{j}").id for j in ARM_JOINTS)
+        state = TorqueState(
+            force_s=force_s, arm_actuators=acts,
+            torque_limits=np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1),
+            finger_actuator=model.actuator(f"{side}/finger_left").id,
+            thrown_dof=int(model.jnt_dofadr[model.joint(p.throw.object).id]) if p.throw is not None else -1)
+        return Built(world.spec, episode, GroupedController(world.groups, controllers), logger, state)
 
-    def measure(self, scenario: Scenario[TorqueParams], setup: Setup, arrays: Arrays) -> Metrics:
+    def measure(self, params: TorqueParams, state: TorqueState, log: Arrays,
+                baselines: Sequence[RowRun] = ()) -> Measured[TorqueMetrics]:
         """Saturation, contacts, and the throw's or the wipe's metrics, from the log."""
-        p = scenario.params
+        p, arrays = params, log
         side = p.force.arm
         other = "right" if side == "left" else "left"
-        model = setup.episode.model
         t = arrays["time"]
-        force_s = float(setup.extra["force_s"])
-        acts = [model.actuator(f"{side}/{j}").id for j in ARM_JOINTS]
-        limits = np.abs(model.actuator_ctrlrange[acts]).min(axis=1)
-        ctrl = arrays["ctrl"][:, acts]
-        saturated = np.any(np.abs(ctrl) >= limits - 1e-9, axis=1)
+        force_s = state.force_s
+        ctrl = arrays["ctrl"][:, list(state.arm_actuators)]
+        saturated = np.any(np.abs(ctrl) >= state.torque_limits - 1e-9, axis=1)
         other_tcp = arrays[f"pos/{other}/tcp"]
-        m: Metrics = {
-            "arm_arm_contacts": int(arrays["contacts/arm_arm"].max()),
-            "arm_table_contacts": int(arrays["contacts/arm_table"].max()),
-            "saturated_ticks": int(np.count_nonzero(saturated)),
-            "saturated_fraction": float(np.mean(saturated)),
-            "force_stage_s": round(force_s, 9),
-            "other_arm_drift_m": float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
-            "duration_s": round(float(t[-1]), 9),
-            "unreachable": False,
-        }
-        for k, j in enumerate(ARM_JOINTS):
-            m[f"peak_torque_{j}_Nm"] = float(np.abs(ctrl[:, k]).max())
-        fingers = [model.actuator(f"{side}/{f}").id for f in ("finger_left", "finger_right")]
-        grip = arrays["ctrl"][:, fingers[0]]
+        grip = arrays["ctrl"][:, state.finger_actuator]
         after = t >= force_s - 1e-9  # from the force stage's start to the run's end
         is_open = grip >= FINGER_OPEN_M - 1e-12
         was_closed = np.concatenate([[False], ~is_open[:-1]])
         opened = np.flatnonzero(after & is_open & was_closed)  # the gripper opening round what it held
         release_k = int(opened[0]) if opened.size else None
-        m["phases_run"], force_end_s = force_phases(arrays, p, side, force_s)
-        m["force_stage_end_s"] = round(force_end_s, 9)
-        if p.throw is not None:
-            m.update(_throw_metrics(p, model, arrays, release_k))
-        if p.wipe is not None:
-            pushing = after & (t <= force_end_s + 1e-9)
-            m.update(_wipe_metrics(p, model, arrays, pushing))
-        return m
+        phases_run, force_end_s = force_phases(arrays, p, side, force_s)
+        pushing = after & (t <= force_end_s + 1e-9)
+        return Measured(TorqueMetrics(
+            arm_arm_contacts=int(arrays["contacts/arm_arm"].max()),
+            arm_table_contacts=int(arrays["contacts/arm_table"].max()),
+            saturated_ticks=int(np.count_nonzero(saturated)),
+            saturated_fraction=float(np.mean(saturated)),
+            force_stage_s=round(force_s, 9),
+            force_stage_end_s=round(force_end_s, 9),
+            phases_run=phases_run,
+            other_arm_drift_m=float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
+            duration_s=round(float(t[-1]), 9),
+            peak_torque_Nm={j: float(np.abs(ctrl[:, k]).max()) for k, j in enumerate(ARM_JOINTS)},
+            throw=_throw_metrics(p, state.thrown_dof, arrays, release_k) if p.throw is not None else None,
+            wipe=_wipe_metrics(p, arrays, pushing) if p.wipe is not None else None,
+        ))
 
-    def run(self, scenario: Scenario[TorqueParams], ctx: RunContext) -> TaskResult:
-        p = scenario.params
-        done = simulate_and_measure(self, scenario, ctx)
-        if isinstance(done, TaskResult):
-            return done  # unreachable: nothing moved
-        setup, arrays, m = done.setup, done.arrays, done.metrics
-        files: list[str] = []
-        parts = [f"{m['saturated_ticks']} saturated ticks"]
-        if p.throw is not None:
-            parts.insert(0, f"{m['bricks_knocked']} of {m['wall_bricks']} wall bricks knocked, released at "
-                            f"{float(m['release_speed_m_s'] or 0.0):.2f} m/s")  # type: ignore[arg-type]
-        if p.wipe is not None:
-            parts.insert(0, f"swept {float(m['coverage_fraction']) * 100:.0f} % of the region, normal force "  # type: ignore[arg-type]
-                            f"{float(m['normal_force_mean_N'] or 0.0):.1f} N mean, tilt up to "  # type: ignore[arg-type]
-                            f"{float(m['sponge_tilt_max_deg']):.1f}°")  # type: ignore[arg-type]
-            if ctx.out_dir is not None:
-                t = arrays["time"]
-                strokes = (t >= float(m["force_stage_s"]) - 1e-9) & (t <= float(m["force_stage_end_s"]) + 1e-9)  # type: ignore[arg-type]
-                grid, _ = coverage_grid(p.wipe, arrays, strokes)
-                seconds = (grid * p.control_dt_s).astype(np.float64)
-                files.append(plots.plot_coverage(seconds, p.wipe.region_m, p.wipe.cell_m, ctx.out_dir))
-        return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary="; ".join(parts),
-                          sim_time_s=p.duration_s)
+    def summary(self, params: TorqueParams, metrics: TorqueMetrics) -> str:
+        m = metrics
+        parts = [f"{m.saturated_ticks} saturated ticks"]
+        if m.throw is not None:
+            parts.insert(0, f"{m.throw.bricks_knocked} of {m.throw.wall_bricks} wall bricks knocked, released at "
+                            f"{m.throw.release_speed_m_s or 0.0:.2f} m/s")
+        if m.wipe is not None:
+            parts.insert(0, f"swept {m.wipe.coverage_fraction * 100:.0f} % of the region, normal force "
+                            f"{m.wipe.normal_force_mean_N or 0.0:.1f} N mean, tilt up to "
+                            f"{m.wipe.sponge_tilt_max_deg:.1f}°")
+        return "; ".join(parts)
+
+    def write_files(self, params: TorqueParams, out_dir: Path, outcome: Outcome[Any, TorqueMetrics]) -> list[str]:
+        m = outcome.measured.metrics
+        if params.wipe is None:
+            return []
+        t = outcome.log["time"]
+        strokes = (t >= m.force_stage_s - 1e-9) & (t <= m.force_stage_end_s + 1e-9)
+        grid, _ = coverage_grid(params.wipe, outcome.log, strokes)
+        seconds = (grid * params.control_dt_s).astype(np.float64)
+        return [plots.plot_coverage(seconds, params.wipe.region_m, params.wipe.cell_m, out_dir)]
 
 
 def force_phases(arrays: Arrays, p: TorqueParams, side: str, force_s: float) -> tuple[int, float]:
@@ -373,7 +415,7 @@ def force_phases(arrays: Arrays, p: TorqueParams, side: str, force_s: float) -> 
     return k, float(t[-1])
 
 
-def _throw_metrics(p: TorqueParams, model: mujoco.MjModel, arrays: Arrays, release_k: int | None) -> Metrics:
+def _throw_metrics(p: TorqueParams, thrown_dof: int, arrays: Arrays, release_k: int | None) -> ThrowMetrics:
     assert p.throw is not None
     wall = next(w for w in p.walls if w.name == p.throw.wall)
     bricks = wall_bricks(wall)
@@ -386,35 +428,34 @@ def _throw_metrics(p: TorqueParams, model: mujoco.MjModel, arrays: Arrays, relea
     knocked = (moved > length / 2) | (lowered > height / 4)
     hits = arrays["contacts/thrown_wall"]
     touched = np.flatnonzero(hits > 0)
-    m: Metrics = {
-        "wall_bricks": len(bricks),
-        "bricks_knocked": int(np.count_nonzero(knocked)),
-        "knocked_fraction": float(np.mean(knocked)),
-        "arm_wall_contacts": int(arrays["contacts/arm_wall"].max()),
-        "wall_hit": bool(touched.size),
-        "released": release_k is not None,
-        "release_speed_m_s": None,
-        "release_y_m": None,
-        "first_touch_along_m": None,
-        "first_touch_height_m": None,
-    }
-    dof = int(model.jnt_dofadr[model.joint(p.throw.object).id])
+    release_speed = release_y = along = touch_height = None
     if release_k is not None:
-        m["release_speed_m_s"] = float(np.linalg.norm(arrays["qvel"][release_k, dof:dof + 3]))
-        m["release_y_m"] = float(arrays[f"pos/{p.throw.object}"][release_k, 1])
+        release_speed = float(np.linalg.norm(arrays["qvel"][release_k, thrown_dof:thrown_dof + 3]))
+        release_y = float(arrays[f"pos/{p.throw.object}"][release_k, 1])
     first = int(touched[0]) if touched.size else len(arrays["time"]) - 1
-    m["wall_settle_m"] = float(np.linalg.norm(start - pos[0], axis=1).max())
-    # the wall stood still from settling until the brick came (nothing else knocked it)
-    m["wall_moved_before_hit_m"] = float(np.linalg.norm(pos[settled: max(first, settled) + 1] - start, axis=2).max())
     if touched.size:
         ticks, points = arrays["contact_tick/thrown_wall"], arrays["contact_pos/thrown_wall"]
         point = points[ticks == first].mean(axis=0)
         yaw = math.radians(wall.yaw_deg)
-        along = np.array([math.cos(yaw), math.sin(yaw)])
-        m["first_touch_along_m"] = float((point[:2] - np.asarray(wall.origin_m[:2])) @ along)
-        m["first_touch_height_m"] = float(point[2] - wall.origin_m[2])
-    m["thrown_on_table"] = bool(arrays["contacts/thrown_table"][-1] > 0)
-    return m
+        direction = np.array([math.cos(yaw), math.sin(yaw)])
+        along = float((point[:2] - np.asarray(wall.origin_m[:2])) @ direction)
+        touch_height = float(point[2] - wall.origin_m[2])
+    return ThrowMetrics(
+        wall_bricks=len(bricks),
+        bricks_knocked=int(np.count_nonzero(knocked)),
+        knocked_fraction=float(np.mean(knocked)),
+        arm_wall_contacts=int(arrays["contacts/arm_wall"].max()),
+        wall_hit=bool(touched.size),
+        released=release_k is not None,
+        release_speed_m_s=release_speed,
+        release_y_m=release_y,
+        first_touch_along_m=along,
+        first_touch_height_m=touch_height,
+        wall_settle_m=float(np.linalg.norm(start - pos[0], axis=1).max()),
+        # the wall stood still from settling until the brick came (nothing else knocked it)
+        wall_moved_before_hit_m=float(np.linalg.norm(pos[settled: max(first, settled) + 1] - start, axis=2).max()),
+        thrown_on_table=bool(arrays["contacts/thrown_table"][-1] > 0),
+    )
 
 
 def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> tuple[NDArray[np.int64], float]:
@@ -475,7 +516,7 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
     return grid, float(np.mean(grid > 0))
 
 
-def _wipe_metrics(p: TorqueParams, model: mujoco.MjModel, arrays: Arrays, after: NDArray[np.bool_]) -> Metrics:
+def _wipe_metrics(p: TorqueParams, arrays: Arrays, after: NDArray[np.bool_]) -> WipeMetrics:
     """The wipe's metrics; ``after`` marks the ticks of the force stage (the strokes)."""
     assert p.wipe is not None
     _, covered = coverage_grid(p.wipe, arrays, after)
@@ -487,15 +528,13 @@ def _wipe_metrics(p: TorqueParams, model: mujoco.MjModel, arrays: Arrays, after:
     z_up = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)
     tilt = np.degrees(np.arccos(np.clip(z_up, -1.0, 1.0)))
     held = arrays["contacts/sponge_hand"] > 0
-    return {
-        "coverage_fraction": covered,
-        "normal_force_mean_N": float(force[pressed].mean()) if pressed.any() else None,
-        "normal_force_min_N": float(force[pressed].min()) if pressed.any() else None,
-        "normal_force_max_N": float(force[pressed].max()) if pressed.any() else None,
-        "contact_fraction": float(np.mean(touching[after])) if after.any() else 0.0,
-        "sponge_tilt_max_deg": float(tilt.max()),
-        "sponge_held_at_end": bool(held[-1]),
-        "wipe_s": round(float(np.count_nonzero(after)) * p.control_dt_s, 9),
-    }
-
-
+    return WipeMetrics(
+        coverage_fraction=covered,
+        normal_force_mean_N=float(force[pressed].mean()) if pressed.any() else None,
+        normal_force_min_N=float(force[pressed].min()) if pressed.any() else None,
+        normal_force_max_N=float(force[pressed].max()) if pressed.any() else None,
+        contact_fraction=float(np.mean(touching[after])) if after.any() else 0.0,
+        sponge_tilt_max_deg=float(tilt.max()),
+        sponge_held_at_end=bool(held[-1]),
+        wipe_s=round(float(np.count_nonzero(after)) * p.control_dt_s, 9),
+    )

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal
+from pathlib import Path
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from dezniro import plots
@@ -35,22 +37,23 @@ from dezniro.errors import ScenarioError
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics import manipulation
-from dezniro.robots.denir import DenirConfig, arm_only_model, arm_qpos, joint_qpos_indices, pad_geoms
+from dezniro.metrics.record import MetricsRecord
+from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_only_model, arm_qpos, joint_qpos_indices, pad_geoms
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
-from dezniro.scenes.objects import BrickConfig, ObjectsConfig, SphereConfig, start_pose
+from dezniro.scenes.objects import BrickConfig, FreeStarts, ObjectsConfig, SphereConfig
 from dezniro.sim.episode import Episode
 from dezniro.sim.loop import Controller
 from dezniro.sim.observers import TrajectoryLogger
 from dezniro.tasks.base import (
     Arrays,
-    Metrics,
-    RunContext,
-    Setup,
+    Built,
+    Measured,
+    Outcome,
+    RowRun,
+    SimulatedTask,
     SimulationParams,
-    TaskResult,
     compile_checked,
-    simulate_and_measure,
 )
 
 Vec3 = tuple[float, float, float]
@@ -143,11 +146,104 @@ def build_world(p: VelocityParams) -> table.World:
     return table.build(DenirConfig.one_arm(p.arm, "velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
 
 
-class VelocityTask:
-    """``task = "velocity"``."""
+@dataclass(frozen=True)
+class PickMetrics(MetricsRecord):
+    """A pick: lifts and drops of the brick, whether the hand holds it at the end, how high it rose [m]."""
 
-    name: ClassVar[str] = "velocity"
-    Params: ClassVar[type] = VelocityParams
+    lifts: int
+    drops: int
+    held_at_end: bool
+    brick_lift_m: float
+
+
+@dataclass(frozen=True)
+class CircleMetrics(MetricsRecord):
+    """A circle: the hand's distance from the circle in the plane [m] and its orientation error on it."""
+
+    radial_error_rms_m: float
+    radial_error_max_m: float
+    circle_orientation_error_max_deg: float
+
+
+@dataclass(frozen=True)
+class HoldMetrics(MetricsRecord):
+    """A held pose: how far the hand moved [mm] and turned."""
+
+    hand_moved_mm: float
+    hand_turned_deg: float
+
+
+@dataclass(frozen=True)
+class PostureMetrics(MetricsRecord):
+    """The posture task: the arm's distance from the other IK solution at the start and end [rad]."""
+
+    posture_distance_start_rad: float
+    posture_distance_end_rad: float
+    posture_distance_reduction: float
+
+
+@dataclass(frozen=True)
+class ElbowMetrics(MetricsRecord):
+    """The sphere beside the elbow: the elbow's clearance when it appears and at the end [m], and contacts."""
+
+    elbow_clearance_start_m: float
+    elbow_clearance_end_m: float
+    elbow_clearance_gain_m: float
+    sphere_contacts: int
+
+
+@dataclass(frozen=True)
+class StopMetrics(MetricsRecord):
+    """After the command stream stops: how far the hand travelled [m] and how long until the arm rests [s]."""
+
+    travel_after_stop_m: float
+    rest_after_stop_s: float | None
+    travel_until_rest_m: float | None
+
+
+@dataclass(frozen=True)
+class VelocityMetrics(MetricsRecord):
+    """The velocity task's metrics: tracking, limits and contacts of every run, and the reference kind's and
+    the controller's own."""
+
+    position_error_rms_m: float
+    position_error_max_m: float
+    orientation_error_rms_deg: float
+    orientation_error_max_deg: float
+    tcp_speed_error_rms_m_s: float
+    clamped_ticks: int
+    limit_ticks: int
+    other_arm_drift_m: float
+    arm_arm_contacts: int
+    arm_table_contacts: int
+    duration_s: float
+    unreachable: bool = False
+    pick: PickMetrics | None = None
+    circle: CircleMetrics | None = None
+    hold: HoldMetrics | None = None
+    posture: PostureMetrics | None = None
+    elbow: ElbowMetrics | None = None
+    stop: StopMetrics | None = None
+
+
+@dataclass(frozen=True)
+class VelocityState:
+    """What the measurement needs of the build: the hand's reference, the posture target (or None), the
+    brick's probes (or None), the arm's qpos and dof addresses, its velocity actuators with their limits, and
+    its joint ranges."""
+
+    path: PoseTrajectory
+    q_des: NDArray[np.float64] | None
+    probes: manipulation.Probes | None
+    qpos_idx: tuple[int, ...]
+    dof_idx: tuple[int, ...]
+    actuators: tuple[int, ...]
+    rate_limits: NDArray[np.float64]
+    joint_range: NDArray[np.float64]
+
+
+class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics], name="velocity"):
+    """``task = "velocity"``."""
 
     def validate(self, scenario: Scenario[VelocityParams]) -> None:
         p = scenario.params
@@ -167,27 +263,7 @@ class VelocityTask:
         world = build_world(p)
         compile_checked(world.spec, scenario, p.control_dt_s)
 
-    def metric_names(self, scenario: Scenario[VelocityParams]) -> set[str]:
-        p = scenario.params
-        names = {"position_error_rms_m", "position_error_max_m", "orientation_error_rms_deg",
-                 "orientation_error_max_deg", "tcp_speed_error_rms_m_s", "clamped_ticks", "limit_ticks",
-                 "other_arm_drift_m", "arm_arm_contacts", "arm_table_contacts", "duration_s", "unreachable"}
-        kind = p.reference.kind
-        if kind == "pick":
-            names |= {"lifts", "drops", "held_at_end", "brick_lift_m"}
-        if kind == "circle":
-            names |= {"radial_error_rms_m", "radial_error_max_m", "circle_orientation_error_max_deg"}
-        if kind == "hold":
-            names |= {"hand_moved_mm", "hand_turned_deg"}
-        if p.controller.secondary == "posture":
-            names |= {"posture_distance_start_rad", "posture_distance_end_rad", "posture_distance_reduction"}
-        if p.controller.secondary == "elbow" or p.spheres:
-            names |= {"elbow_clearance_start_m", "elbow_clearance_end_m", "elbow_clearance_gain_m", "sphere_contacts"}
-        if p.controller.stop_commands_s > 0:
-            names |= {"travel_after_stop_m", "rest_after_stop_s", "travel_until_rest_m"}
-        return names
-
-    def setup(self, scenario: Scenario[VelocityParams]) -> Setup:
+    def build(self, scenario: Scenario[VelocityParams]) -> Built[VelocityState]:
         """The world (velocity servos), the start configuration, the reference, the controllers.
 
         Raises:
@@ -242,29 +318,30 @@ class VelocityTask:
                                          grippers={side: pad_geoms(side)})
             for key, (a, b) in probes.watch().items():
                 watch[key] = ([model.geom(a).id], [model.geom(b).id])
-        bricks = {b.name: (b, int(model.jnt_qposadr[model.joint(b.name).id])) for b in p.bricks}
+        starts = FreeStarts.of(model, p.bricks)
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
             data.qpos[:] = q_start
-            for b, a in bricks.values():
-                pos, quat = start_pose(b, seed)
-                data.qpos[a:a + 3], data.qpos[a + 3:a + 7] = pos, quat
+            starts.apply(data, seed)
 
         sites = (f"{side}/tcp", f"{other}/tcp") + tuple(b.name for b in p.bricks)
         logger = TrajectoryLogger(sites=sites, bodies=(f"{side}/e1",) + tuple(s.name for s in p.spheres) +
                                   tuple(b.name for b in p.bricks), watch_contacts=watch)
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           changes=world.changes, groups=world.groups)
-        return Setup(world.spec, episode, GroupedController(world.groups, controllers), logger,
-                     extra={"path": path, "q_des": q_des, "probes": probes, "idx": idx})
+        acts = tuple(model.actuator(a).id for a in world.groups[f"{side}_arm"])
+        joints = [model.joint(f"{side}/{j}").id for j in ARM_JOINTS]
+        state = VelocityState(path, q_des, probes, tuple(idx), tuple(int(model.jnt_dofadr[j]) for j in joints), acts,
+                              np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1), model.jnt_range[joints].copy())
+        return Built(world.spec, episode, GroupedController(world.groups, controllers), logger, state)
 
-    def measure(self, scenario: Scenario[VelocityParams], setup: Setup, arrays: Arrays) -> Metrics:
+    def measure(self, params: VelocityParams, state: VelocityState, log: Arrays,
+                baselines: Sequence[RowRun] = ()) -> Measured[VelocityMetrics]:
         """Tracking, limits, and the reference kind's own metrics, from the log."""
-        p = scenario.params
+        p, arrays = params, log
         c, side = p.controller, p.arm
         other = "right" if side == "left" else "left"
-        model = setup.episode.model
-        path: PoseTrajectory = setup.extra["path"]
+        path = state.path
         t = arrays["time"]
         pos, quat = arrays[f"pos/{side}/tcp"], arrays[f"quat/{side}/tcp"]
         ref = [path.at(float(ti)) for ti in t]
@@ -274,82 +351,68 @@ class VelocityTask:
         err = np.linalg.norm(pos - p_ref, axis=1)
         ang = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(quat * q_ref, axis=1)), 0.0, 1.0)))
         speed = np.gradient(pos, t, axis=0)
-        acts = [model.actuator(a).id for a in setup.episode.groups[f"{side}_arm"]]
-        limits = np.abs(model.actuator_ctrlrange[acts]).min(axis=1)
-        ctrl = arrays["ctrl"][:, acts]
-        q = arrays["qpos"][:, setup.extra["idx"]]
-        joints = [model.joint(f"{side}/{j}").id for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
-        lo, hi = model.jnt_range[joints].T
+        ctrl = arrays["ctrl"][:, list(state.actuators)]
+        q = arrays["qpos"][:, list(state.qpos_idx)]
+        lo, hi = state.joint_range.T
         other_tcp = arrays[f"pos/{other}/tcp"]
-        m: Metrics = {
-            "position_error_rms_m": float(np.sqrt(np.mean(err**2))),
-            "position_error_max_m": float(err.max()),
-            "orientation_error_rms_deg": float(np.sqrt(np.mean(ang**2))),
-            "orientation_error_max_deg": float(ang.max()),
-            "tcp_speed_error_rms_m_s": float(np.sqrt(np.mean(np.sum((speed - v_ref) ** 2, axis=1)))),
-            "clamped_ticks": int(np.count_nonzero(np.any(np.abs(ctrl) >= limits - 1e-9, axis=1))),
-            "limit_ticks": int(np.count_nonzero(np.any((q >= hi - 0.01) | (q <= lo + 0.01), axis=1))),
-            "other_arm_drift_m": float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
-            "arm_arm_contacts": int(arrays["contacts/arm_arm"].max()),
-            "arm_table_contacts": int(arrays["contacts/arm_table"].max()),
-            "duration_s": round(float(t[-1]), 9),
-            "unreachable": False,
-        }
         r = p.reference
+        pick = circle = hold = posture = elbow = stop = None
         if r.kind == "pick":
-            probes = setup.extra["probes"]
+            probes = state.probes
+            assert probes is not None
             man = manipulation.measure(arrays, probes, pos[-1, :2].tolist(), p.control_dt_s)
             held = manipulation.held(arrays, probes, side)
             z = arrays[f"pos/{probes.object}"][:, 2]
-            m.update({"lifts": man["lifts"], "drops": man["drops"], "held_at_end": bool(held[-1]),
-                      "brick_lift_m": float(z[-1] - z[0])})
+            pick = PickMetrics(man.lifts, man.drops, bool(held[-1]), float(z[-1] - z[0]))
         if r.kind == "circle":
             k = path.pieces.index(path.pieces[-1])
             on = np.array([path.phase(float(ti)) == k for ti in t])
             radial = np.abs(np.linalg.norm(pos[on, :2] - np.asarray(r.xyz_m[:2]), axis=1) - r.radius_m)
-            m.update({"radial_error_rms_m": float(np.sqrt(np.mean(radial**2))),
-                      "radial_error_max_m": float(radial.max()),
-                      "circle_orientation_error_max_deg": float(ang[on].max())})
+            circle = CircleMetrics(float(np.sqrt(np.mean(radial**2))), float(radial.max()), float(ang[on].max()))
         if r.kind == "hold":
-            m["hand_moved_mm"] = float(np.linalg.norm(pos - pos[0], axis=1).max() * 1e3)
             turned = 2 * np.arccos(np.clip(np.abs(quat @ quat[0]), 0.0, 1.0))
-            m["hand_turned_deg"] = float(np.degrees(turned).max())
+            hold = HoldMetrics(float(np.linalg.norm(pos - pos[0], axis=1).max() * 1e3),
+                               float(np.degrees(turned).max()))
         if c.secondary == "posture":
-            q_des = setup.extra["q_des"]
-            d0, d1 = float(np.linalg.norm(q[0] - q_des)), float(np.linalg.norm(q[-1] - q_des))
-            m.update({"posture_distance_start_rad": d0, "posture_distance_end_rad": d1,
-                      "posture_distance_reduction": 1.0 - d1 / d0})
+            assert state.q_des is not None
+            d0, d1 = float(np.linalg.norm(q[0] - state.q_des)), float(np.linalg.norm(q[-1] - state.q_des))
+            posture = PostureMetrics(d0, d1, 1.0 - d1 / d0)
         if c.secondary == "elbow" or p.spheres:
             sphere = p.spheres[0]
             centre = arrays[f"pos/{sphere.name}"]
             clearance = np.linalg.norm(arrays[f"pos/{side}/e1"] - centre, axis=1) - sphere.radius_m
             present = np.abs(centre[:, 2] - sphere.pos_m[2]) < 1e-9
             first = int(np.flatnonzero(present)[0]) if present.any() else len(t) - 1
-            m.update({"elbow_clearance_start_m": float(clearance[first]),
-                      "elbow_clearance_end_m": float(clearance[-1]),
-                      "elbow_clearance_gain_m": float(clearance[-1] - clearance[first]),
-                      "sphere_contacts": int(arrays["contacts/arm_sphere"].max())})
+            elbow = ElbowMetrics(float(clearance[first]), float(clearance[-1]), float(clearance[-1] - clearance[first]),
+                                 int(arrays["contacts/arm_sphere"].max()))
         if c.stop_commands_s > 0:
             k = int(np.searchsorted(t, c.stop_commands_s - 1e-9))
             travel = np.linalg.norm(pos[k:] - pos[k], axis=1)
-            rest = np.flatnonzero(np.all(np.abs(arrays["qvel"][k:, [model.jnt_dofadr[j] for j in joints]]) < REST_RAD_S,
-                                         axis=1))
-            m["travel_after_stop_m"] = float(travel.max())
-            m["rest_after_stop_s"] = round(float(t[k + rest[0]] - t[k]), 9) if rest.size else None
-            m["travel_until_rest_m"] = float(travel[: rest[0] + 1].max()) if rest.size else None
-        arrays["target/tcp_pos"] = p_ref
-        arrays["target/tcp_quat"] = q_ref
-        return m
+            rest = np.flatnonzero(np.all(np.abs(arrays["qvel"][k:, list(state.dof_idx)]) < REST_RAD_S, axis=1))
+            stop = StopMetrics(float(travel.max()), round(float(t[k + rest[0]] - t[k]), 9) if rest.size else None,
+                               float(travel[: rest[0] + 1].max()) if rest.size else None)
+        metrics = VelocityMetrics(
+            position_error_rms_m=float(np.sqrt(np.mean(err**2))),
+            position_error_max_m=float(err.max()),
+            orientation_error_rms_deg=float(np.sqrt(np.mean(ang**2))),
+            orientation_error_max_deg=float(ang.max()),
+            tcp_speed_error_rms_m_s=float(np.sqrt(np.mean(np.sum((speed - v_ref) ** 2, axis=1)))),
+            clamped_ticks=int(np.count_nonzero(np.any(np.abs(ctrl) >= state.rate_limits - 1e-9, axis=1))),
+            limit_ticks=int(np.count_nonzero(np.any((q >= hi - 0.01) | (q <= lo + 0.01), axis=1))),
+            other_arm_drift_m=float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
+            arm_arm_contacts=int(arrays["contacts/arm_arm"].max()),
+            arm_table_contacts=int(arrays["contacts/arm_table"].max()),
+            duration_s=round(float(t[-1]), 9),
+            pick=pick, circle=circle, hold=hold, posture=posture, elbow=elbow, stop=stop,
+        )
+        return Measured(metrics, {"target/tcp_pos": p_ref, "target/tcp_quat": q_ref})
 
-    def run(self, scenario: Scenario[VelocityParams], ctx: RunContext) -> TaskResult:
-        p = scenario.params
-        done = simulate_and_measure(self, scenario, ctx)
-        if isinstance(done, TaskResult):
-            return done  # unreachable: nothing moved
-        setup, arrays, m = done.setup, done.arrays, done.metrics
-        files = plots.plot_tracking(arrays, p.arm, ctx.out_dir) if ctx.out_dir is not None else []
-        summary = (f"hand tracks the reference within {float(m['position_error_max_m']) * 1000:.1f} mm "  # type: ignore[arg-type]
-                   f"(RMS {float(m['position_error_rms_m']) * 1000:.2f} mm) and "  # type: ignore[arg-type]
-                   f"{float(m['orientation_error_max_deg']):.2f}°; {m['clamped_ticks']} clamped ticks")  # type: ignore[arg-type]
-        return TaskResult(metrics=m, arrays=arrays, spec=setup.spec, files=files, summary=summary,
-                          sim_time_s=p.duration_s)
+    def summary(self, params: VelocityParams, metrics: VelocityMetrics) -> str:
+        m = metrics
+        return (f"hand tracks the reference within {m.position_error_max_m * 1000:.1f} mm "
+                f"(RMS {m.position_error_rms_m * 1000:.2f} mm) and {m.orientation_error_max_deg:.2f}°; "
+                f"{m.clamped_ticks} clamped ticks")
+
+    def write_files(self, params: VelocityParams, out_dir: Path,
+                    outcome: Outcome[Any, VelocityMetrics]) -> list[str]:
+        return plots.plot_tracking({**outcome.log, **outcome.measured.references}, params.arm, out_dir)
