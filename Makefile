@@ -54,8 +54,9 @@ demo: $(STAMP)
 	$(BIN)/run-scenario brick-pass --out runs/demo --force
 	@echo "video: runs/demo/video.mp4"
 
-# Every test, slow ones included (CI runs exactly this), on every core (pytest-xdist; the tests that listen on a
-# port share one worker). pytest exit code 5 means no test ran: a failure here.
+# Every test, slow ones included (CI runs exactly this), on every core (pytest-xdist; the tests of a module that
+# listen on ports or share a module's fixture stay in one worker: tests/conftest.py). pytest exit code 5 means
+# no test ran: a failure here.
 PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup
 test: $(STAMP) browser
 	@$(PYTEST); rc=$$?; \

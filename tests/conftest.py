@@ -6,8 +6,9 @@ when it spawns a process, opens a browser or a display, or runs a whole scenario
 marks a test by hand: ``pytest_collection_modifyitems`` reads each test's code, the code of the fixtures it
 asks for and of the helpers of its module that it calls (transitively), and marks it ``slow`` when that
 code does one of these things (``SLOW_BECAUSE``). ``pytest --collect-only -q -m slow`` lists the slow tier;
-each slow test carries its reason in ``item.user_properties``. The tests that listen on a port share one
-xdist group, so ``make test`` can run the tiers on both cores (``-n 2 --dist loadgroup``).
+each slow test carries its reason in ``item.user_properties``. ``make test`` runs the tiers on every core
+with pytest-xdist; a second rule below keeps in one worker the tests of a module that listen on ports or share
+a module's fixture.
 """
 
 # isort: skip_file  (dezniro must be imported before mujoco: it chooses MuJoCo's GL backend)
@@ -136,11 +137,17 @@ def slow_reason(item: pytest.Function) -> str | None:
     return None
 
 
-# Tests that listen on this machine's ports (the web viewer's first free port from 8080, a replay's) run one
-# after another in one worker when the tiers run in parallel (``pytest -n 2 --dist loadgroup``): two at once
-# would each see the other's server where they check that nothing listens.
+# When the tiers run on every core (``pytest -n auto --dist loadgroup``), two kinds of test stay with the
+# other tests of their module, in one worker: those that listen on this machine's ports (a viewer takes the
+# first free port from 8080; two at once would each see the other's server where they check that nothing
+# listens), and those that use a module-scoped fixture (a module's runs, built once, not once a worker).
 SERVES_ON_A_PORT = re.compile(r"\bport\b|--view\b|--replay\b|\b[Ss]tudio\b|\blive_view\b|Screen\b|\bopen_screen\b"
-                              r"|\bviewer\b|\breplay\b|\bLiveView\b")
+                              r"|\bLiveView\b")
+
+
+def _uses_a_module_fixture(item: pytest.Function) -> bool:
+    info = item._fixtureinfo  # noqa: SLF001 - pytest's own record of the fixtures a test asks for
+    return any(d.scope == "module" for name in info.names_closure for d in info.name2fixturedefs.get(name, ()))
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -150,5 +157,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             if reason is not None:
                 item.add_marker(pytest.mark.slow)
                 item.user_properties.append(("slow_because", reason))
-            if SERVES_ON_A_PORT.search(_code_of(item)):
-                item.add_marker(pytest.mark.xdist_group("ports"))
+            if SERVES_ON_A_PORT.search(_code_of(item)) or _uses_a_module_fixture(item):
+                item.add_marker(pytest.mark.xdist_group(item.module.__name__))

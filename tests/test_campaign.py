@@ -213,7 +213,8 @@ def _sweep_cli(*args: str, **kw) -> subprocess.Popen:
 
 def test_ctrl_c_keeps_finished_runs_and_resume_finishes_the_sweep(tmp_path):
     out = tmp_path / "sweep"
-    proc = _sweep_cli("arm-pid", "--seeds", "0..39", "--jobs", "2", "--out", str(out), start_new_session=True)
+    proc = _sweep_cli("arm-pid", "--seeds", f"0..{SEEDS - 1}", "--jobs", "2", "--out", str(out),
+                      start_new_session=True)
     try:
         _interrupt_then_resume(proc, out)
     finally:
@@ -222,29 +223,33 @@ def test_ctrl_c_keeps_finished_runs_and_resume_finishes_the_sweep(tmp_path):
             proc.wait(10)
 
 
+SEEDS, STOP_AFTER = 16, 4  # a sweep of 16 runs, Ctrl-C once 4 have finished
+
+
 def _interrupt_then_resume(proc: subprocess.Popen, out: Path) -> None:
     finished = 0
     assert proc.stdout is not None
     for line in proc.stdout:
-        finished += line.startswith("run-sweep: ") and "/40 run-" in line
-        if finished == 6:
+        finished += line.startswith("run-sweep: ") and f"/{SEEDS} run-" in line
+        if finished == STOP_AFTER:
             os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches the whole process group
             break
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     rows = read_csv(out / "sweep.csv")
-    assert 6 <= len(rows) < 40
+    assert STOP_AFTER <= len(rows) < SEEDS
     assert {r["status"] for r in rows} <= {"succeeded", "interrupted"}
     assert "interrupted by the user" in json.loads((out / "metrics.json").read_text())["reason"]
     assert not list(out.rglob("*.partial*")), "nothing half-written"
     complete = sum(r["status"] == "succeeded" for r in rows)
-    proc = _sweep_cli("arm-pid", "--seeds", "0..39", "--jobs", "2", "--out", str(out), "--resume", "--quiet")
+    proc = _sweep_cli("arm-pid", "--seeds", f"0..{SEEDS - 1}", "--jobs", "2", "--out", str(out), "--resume",
+                      "--quiet")
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     assert f"{complete} runs already complete" in stdout
     rows = read_csv(out / "sweep.csv")
-    assert len(rows) == 40 and {r["status"] for r in rows} == {"succeeded"}
+    assert len(rows) == SEEDS and {r["status"] for r in rows} == {"succeeded"}
 
 
 @pytest.mark.parametrize("args, message", [

@@ -73,20 +73,52 @@ def _modules():
                   for p in package.rglob("*.py"))
 
 
-@pytest.mark.parametrize("module", _modules())
-def test_each_module_imports_first_in_a_fresh_interpreter(module):
-    """Whatever is imported first, no import cycle shows (a cycle hidden in a function would only fail here)."""
-    proc = subprocess.run([sys.executable, "-c", f"import {module}"], capture_output=True, text=True, timeout=120)
+# Run in a fresh interpreter: for each order, every dezniro module is forgotten (third-party packages stay
+# loaded: they are not what is checked), then the order is imported from scratch. A cycle hidden in a function
+# only fails when its module is imported first; each module imported first is one order.
+IMPORT_ORDERS = """
+import importlib, json, sys, traceback
+for order in json.loads(sys.argv[1]):
+    for name in [m for m in sys.modules if m == "dezniro" or m.startswith("dezniro.")]:
+        del sys.modules[name]
+    try:
+        for module in order:
+            importlib.import_module(module)
+    except Exception:
+        print(f"importing {order[0]} first, then {len(order) - 1} more:", file=sys.stderr)
+        traceback.print_exc()
+        sys.exit(1)
+"""
+
+
+def test_each_module_imports_first_and_in_any_order():
+    """Whatever dezniro module is imported first, and all of them in reverse or shuffled order, no import cycle
+    shows (a cycle hidden in a function would only fail here)."""
+    import json
+
+    modules = _modules()
+    rng = np.random.default_rng(0)
+    orders = [[m] for m in modules] + [modules[::-1], [str(m) for m in rng.permutation(modules)]]
+    proc = subprocess.run([sys.executable, "-c", IMPORT_ORDERS, json.dumps(orders)], capture_output=True, text=True,
+                          timeout=300, cwd=REPO_ROOT)
     assert proc.returncode == 0, proc.stderr
 
 
-def test_modules_import_in_reverse_and_shuffled_order():
-    modules = _modules()
-    rng = np.random.default_rng(0)
-    for order in (modules[::-1], list(rng.permutation(modules))):
-        code = "; ".join(f"import {m}" for m in order)
-        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-        assert proc.returncode == 0, proc.stderr
+def test_an_import_cycle_is_caught(tmp_path):
+    """The check above fails on a package with a cycle that only shows when one side is imported first."""
+    import json
+
+    pkg = tmp_path / "dezniro"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from dezniro import b\nVALUE = 1\n")
+    (pkg / "b.py").write_text("from dezniro.a import VALUE\n")
+    ok = subprocess.run([sys.executable, "-c", IMPORT_ORDERS, json.dumps([["dezniro.b"]])], capture_output=True,
+                        text=True, timeout=60, cwd=tmp_path)
+    bad = subprocess.run([sys.executable, "-c", IMPORT_ORDERS, json.dumps([["dezniro.a"]])], capture_output=True,
+                         text=True, timeout=60, cwd=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+    assert bad.returncode == 1 and "importing dezniro.a first" in bad.stderr and "ImportError" in bad.stderr
 
 
 def test_no_function_local_imports_of_the_package():
@@ -210,7 +242,8 @@ def test_one_arm_holds_while_the_other_plays_its_steps(tmp_path):
 
 def test_twenty_runs_at_once_land_in_twenty_folders(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
-    procs = [subprocess.Popen([*EXE, "arm-pid", "--no-video"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+    # the smallest shipped run (the example task: 2 s of the 3-link arm, no plots): the folders are the claim
+    procs = [subprocess.Popen([*EXE, "example-hold", "--no-video"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for _ in range(20)]
     codes = [p.wait(timeout=600) for p in procs]
     assert codes == [0] * 20, [p.stderr.read() for p in procs if p.returncode]

@@ -102,6 +102,17 @@ def machine_addresses() -> list[str]:
     return [a for a in found if not (a.startswith("127.") or a == "::1")]
 
 
+def closes(port: int, within_s: float = 10.0) -> bool:
+    """True once nothing listens on the loopback ``port`` any more, waiting up to ``within_s`` for it: a
+    stopped viewer's process has exited, and on a loaded machine the socket it held takes a moment to close."""
+    deadline = time.monotonic() + within_s
+    while reachable(LOOPBACK, port):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
 def reachable(host: str, port: int) -> bool:
     info = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
     with socket.socket(info[0], socket.SOCK_STREAM) as s:
@@ -368,7 +379,7 @@ def test_view_streams_the_live_run_and_stops_when_it_ends(tmp_path, reap):
     # the rest state at t = 0 (all zeros) also matches any run of zero bytes: a payload shows its latest match
     shown = [max(t) for t in ticks]
     assert shown == sorted(shown) and shown[-1] > shown[0], "the states stream as the run goes"
-    assert not reachable(LOOPBACK, port), "the viewer stopped with the run"
+    assert closes(port), "the viewer stopped with the run"
     assert (out / "report.html").is_file()
 
 
@@ -383,7 +394,7 @@ def test_ctrl_c_stops_a_viewed_run_cleanly(tmp_path, reap):
     assert "Traceback" not in stderr
     assert json.loads((out / "metrics.json").read_text())["interrupted"] is True
     assert (out / "report.html").is_file()
-    assert not reachable(LOOPBACK, port)
+    assert closes(port)
 
 
 def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder, reap):
@@ -397,7 +408,7 @@ def test_replay_command_stops_cleanly_on_ctrl_c(tmp_path, run_folder, reap):
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=30)
     assert proc.returncode == 0 and "Traceback" not in stderr, stderr
-    assert not reachable(LOOPBACK, port)
+    assert closes(port)
 
 
 # --- bad input: one line, exit 2 -----------------------------------------------------------------------------

@@ -150,7 +150,7 @@ class Task(ABC, Generic[P, M]):
         super().__init_subclass__(**kwargs)
         if name is not None:
             cls.name = name
-        for base in getattr(cls, "__orig_bases__", ()):
+        for base in cls.__dict__.get("__orig_bases__", ()):
             args = typing.get_args(base)
             if args and isinstance(args[0], type) and isinstance(args[-1], type):
                 cls.Params, cls.Metrics = args[0], args[-1]
