@@ -140,14 +140,17 @@ def slow_reason(item: pytest.Function) -> str | None:
 # When the tiers run on every core (``pytest -n auto --dist loadgroup``), two kinds of test stay with the
 # other tests of their module, in one worker: those that listen on this machine's ports (a viewer takes the
 # first free port from 8080; two at once would each see the other's server where they check that nothing
-# listens), and those that use a module-scoped fixture (a module's runs, built once, not once a worker).
+# listens), and those that use a fixture their module shares (a module's runs, built once, not once a worker).
 SERVES_ON_A_PORT = re.compile(r"\bport\b|--view\b|--replay\b|\b[Ss]tudio\b|\blive_view\b|Screen\b|\bopen_screen\b"
                               r"|\bLiveView\b")
 
 
 def _uses_a_module_fixture(item: pytest.Function) -> bool:
+    """True if the test uses a fixture its own module defines to be shared (a module's runs or worlds: those are
+    session-scoped, so a worker builds each once however xdist interleaves the modules)."""
     info = item._fixtureinfo  # noqa: SLF001 - pytest's own record of the fixtures a test asks for
-    return any(d.scope == "module" for name in info.names_closure for d in info.name2fixturedefs.get(name, ()))
+    return any(d.scope in ("module", "session") and d.func.__module__ == item.module.__name__
+               for name in info.names_closure for d in info.name2fixturedefs.get(name, ()))
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

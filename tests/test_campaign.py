@@ -137,7 +137,7 @@ def test_local_pool_is_sized_from_the_cpus_this_process_may_use():
 # --- sweeps ---------------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def small_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "sweep"
     out.mkdir()

@@ -25,12 +25,12 @@ SET_1 = [[0.0, -3.37], [2.72, -3.37], [2.72, 8.0]]
 SET_2 = [[1.2, -3.9], [7.4, -0.5]]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def lab_map():
     return load_map(MAP, RES, (-10.1, -10.1))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def cspace(lab_map):
     return dilate(lab_map, "disc", 1.0)
 

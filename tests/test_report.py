@@ -66,7 +66,7 @@ def parse(path: Path) -> Rows:
     return p
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder of runs: arm-pid with its video (passes), and arm-pid held to an impossible bound (fails)."""
     root = tmp_path_factory.mktemp("runs")

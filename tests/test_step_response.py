@@ -95,7 +95,7 @@ def test_energy_growth_is_the_largest_rise_over_the_running_minimum():
     assert energy_growth(np.array([5.0, math.inf]), v_goal=0.0) == math.inf
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def arm():
     from dezniro.scenes.asset import ModelConfig, build_spec
     return build_spec(ModelConfig("arm3/scene.xml")).compile()

@@ -29,7 +29,7 @@ WALL = (SCENARIOS_DIR / "wall-demolish.toml").read_text()
 WIPE = (SCENARIOS_DIR / "table-wipe.toml").read_text()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def torque_world():
     model = table.build(DenirConfig(arms="torque"), ObjectsConfig()).spec.compile()
     data = mujoco.MjData(model)
@@ -151,7 +151,7 @@ def test_verdicts_from_metrics():
         == "knocks most"
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def wall_run():
     sc = load("wall-demolish")
     task = TorqueTask()
@@ -195,7 +195,7 @@ def test_contact_positions_are_the_simulations(wall_run):
         np.testing.assert_allclose(np.array(live), logged, atol=1e-9)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def wipes():
     return {name: run_task(TorqueTask(), load(name), HEADLESS).metrics
             for name in ("table-wipe", "table-wipe-no-omega")}

@@ -125,7 +125,7 @@ def test_nullspace_residual_is_the_damping_alone():
         assert 0.9e4 < residual[1e-6] / residual[1e-10] < 1.1e4
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def arm_world():
     model = table.build(denir.DenirConfig(arms="velocity"), ObjectsConfig()).spec.compile()
     return model

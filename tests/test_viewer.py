@@ -73,7 +73,7 @@ class FakeScreen:
         pass
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished arm-pid run (no video): scene.mjb and trajectory.npz to replay."""
     out = tmp_path_factory.mktemp("arm-pid")
