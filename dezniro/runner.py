@@ -356,7 +356,7 @@ def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
             assert built is not None
             log = simulate(built, scenario, ctx)
             baselines = run_baselines(task, built)
-            outcome = Outcome(task.measure(params, built.state, log, baselines), log, built.state, baselines)
+            outcome = Outcome(task.measure(params, built.state, log, baselines), log, built.state)
             spec = built.spec
             sim_time_s = params.duration_s + rows_sim_time_s(baselines)
     elif isinstance(task, ComputedTask):
@@ -367,7 +367,7 @@ def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
         if ctx.progress is not None:
             ctx.progress(1.0)
         table, measured = task.combine(scenario, rows)
-        outcome = Outcome(measured, {}, table, tuple(rows))
+        outcome = Outcome(measured, {}, table)
         sim_time_s = rows_sim_time_s(rows)
         shown = task.video_row(scenario)
         if shown is not None and ctx.out_dir is not None:

@@ -127,13 +127,12 @@ class RowRun:
 
 @dataclass(frozen=True)
 class Outcome(Generic[S, M]):
-    """What a run produced, for the files its task writes: the measurement, the log (empty without physics),
-    the task's state (None when nothing was built), and the rows of a sweep."""
+    """What a run produced, for the files its task writes: the measurement, the log (empty without physics)
+    and the task's state (None when nothing was built)."""
 
     measured: Measured[M]
     log: Arrays
     state: S | None
-    rows: tuple[RowRun, ...] = ()
 
 
 class Task(ABC, Generic[P, M]):

@@ -188,7 +188,8 @@ class DriveCompareTask(SweepTask[DriveCompareParams, DriveTable, DriveCompareMet
     def combine(self, scenario: Scenario[DriveCompareParams],
                 rows: Sequence[RowRun]) -> tuple[DriveTable, Measured[DriveCompareMetrics]]:
         p = scenario.params
-        names = [sc.name for sc in self.rows(scenario)]
+        drives = self.rows(scenario)
+        names = [sc.name for sc in drives]
         results = [driven(r) for r in rows]
         order = sorted(range(len(results)), key=lambda i: (_time(results[i]), i))
         ranks = {i: rank for rank, i in enumerate(order, start=1)}
@@ -214,7 +215,7 @@ class DriveCompareTask(SweepTask[DriveCompareParams, DriveTable, DriveCompareMet
             claim=claims,
         )
         failed = [f"{names[i]}: {r.reason}" for i, r in enumerate(results) if r.reason]
-        original = cspace_of(self.rows(scenario)[0].params, scenario.source)[0]
+        original = cspace_of(drives[0].params, scenario.source)[0]
         table = DriveTable(tuple(names), tuple(results), tuple(order), original)
         return table, Measured(metrics, hint="; ".join(failed) or None)
 
