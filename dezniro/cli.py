@@ -12,10 +12,11 @@ import signal
 import sys
 import time
 import typing
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dezniro.commands import guarded
 from dezniro.errors import DezniroError
 
 
@@ -152,23 +153,6 @@ def overrides_from(args: argparse.Namespace) -> list[str]:
         if value is not None:
             out.append(f"{key}={value!r}")
     return out
-
-
-def _terminated(signum: int, frame: Any) -> None:
-    """SIGTERM is handled as Ctrl-C: the run stops, its folder says so, nothing is half-written."""
-    raise KeyboardInterrupt
-
-
-def guarded(prog: str, entry: Callable[[], int]) -> int:
-    """Run a console script's ``entry`` with SIGTERM handled as Ctrl-C, and a Ctrl-C that escapes it (only
-    one during start-up can: the commands handle theirs once running) reported in one line, exit 130."""
-    if signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
-        signal.signal(signal.SIGTERM, _terminated)
-    try:
-        return entry()
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted before it started; nothing was written", file=sys.stderr)
-        return 130
 
 
 def load_simulation(prog: str) -> bool:

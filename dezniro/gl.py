@@ -7,8 +7,24 @@ software EGL works on a CPU-only machine) and fall back to OSMesa (Debian's ``li
 
 from __future__ import annotations
 
-import ctypes.util
+import ctypes
 import os
+
+# The sonames Debian's packages install (libegl1, libosmesa6): probing them with dlopen costs about a
+# millisecond, where ctypes.util.find_library imports subprocess and runs ldconfig (tens of ms at every start).
+EGL_SONAMES = ("libEGL.so.1", "libEGL.so")
+OSMESA_SONAMES = ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")
+
+
+def loadable(sonames: tuple[str, ...]) -> bool:
+    """Whether the dynamic loader finds one of ``sonames``."""
+    for name in sonames:
+        try:
+            ctypes.CDLL(name)
+        except OSError:
+            continue
+        return True
+    return False
 
 
 def display_reachable() -> bool:
@@ -33,9 +49,9 @@ def choose_backend() -> str | None:
     """The backend to use when the user set none: ``"egl"``, ``"osmesa"`` or None (use a display)."""
     if display_reachable():
         return None
-    if ctypes.util.find_library("EGL"):
+    if loadable(EGL_SONAMES):
         return "egl"
-    if ctypes.util.find_library("OSMesa"):
+    if loadable(OSMESA_SONAMES):
         return "osmesa"
     return "egl"  # fails later with a clear RenderError naming the packages to install
 
@@ -54,8 +70,8 @@ def missing_library() -> str | None:
     Without libOSMesa, ``import mujoco`` with ``MUJOCO_GL=osmesa`` fails inside PyOpenGL with an
     AttributeError rather than an ImportError, so the caller needs to say what is missing itself."""
     backend = os.environ.get("MUJOCO_GL")
-    if backend == "osmesa" and not ctypes.util.find_library("OSMesa"):
+    if backend == "osmesa" and not loadable(OSMESA_SONAMES):
         return "libOSMesa is not installed (Debian: apt-get install libosmesa6), or unset MUJOCO_GL to use EGL"
-    if backend == "egl" and not ctypes.util.find_library("EGL"):
+    if backend == "egl" and not loadable(EGL_SONAMES):
         return "libEGL is not installed (Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
     return None

@@ -380,21 +380,34 @@ def test_the_video_encoder_killed_mid_run_keeps_nothing(tmp_path, monkeypatch, c
     assert _no_run_left(out)
 
 
-@pytest.mark.parametrize("command, args", [
-    ("run-scenario", ["arm-step"]),
-    ("run-sweep", ["arm-pid", "--seeds", "0..1"]),
-    ("run-tune", ["arm-step-itae"]),
+@pytest.mark.parametrize("command, module, args", [
+    ("run-scenario", "dezniro.cli", ["arm-step"]),
+    ("run-sweep", "dezniro.campaign.cli", ["arm-pid", "--seeds", "0..1"]),
+    ("run-tune", "dezniro.campaign.cli", ["arm-step-itae"]),
 ])
-@pytest.mark.parametrize("delay_s", [0.15, 0.4])
-def test_ctrl_c_during_start_up_is_one_line_for_every_command(tmp_path, command, args, delay_s):
-    """While Python, MuJoCo and OpenGL load (a Ctrl-C inside their ctypes calls became other errors, or a
-    traceback): exit 130, one line, no traceback."""
+@pytest.mark.parametrize("after", ["command", "mujoco._structs", "OpenGL.platform"])
+def test_ctrl_c_during_start_up_is_one_line_for_every_command(tmp_path, command, module, args, after):
+    """While Python loads the command, MuJoCo and OpenGL (a Ctrl-C inside their ctypes calls became other
+    errors, or a traceback): exit 130, one line, no traceback. The Ctrl-C is sent when the child reports (through
+    Python's import-time profile on its stderr) that it has imported ``after``, so the test hits the same phase of
+    start-up however loaded the machine is; "command" is the command's own module, the first thing the entry
+    point imports."""
     exe = os.path.join(os.path.dirname(sys.executable), command)
+    trigger = module if after == "command" else after
     proc = subprocess.Popen([exe, *args, "--out", str(tmp_path / "o")], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPROFILEIMPORTTIME": "1"},
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(delay_s)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    assert proc.stderr is not None
+    said = []
+    for line in proc.stderr:
+        if not line.startswith("import time:"):
+            said.append(line)
+        elif line.split("|")[-1].strip() == trigger:
+            proc.send_signal(signal.SIGINT)
+            break
+    else:
+        pytest.fail(f"{command} never imported {trigger}: {''.join(said)}")
+    _, rest = proc.communicate(timeout=120)
+    err = "".join(said) + "".join(line + "\n" for line in rest.splitlines() if not line.startswith("import time:"))
     assert proc.returncode == 130, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err

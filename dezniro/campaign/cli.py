@@ -12,7 +12,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dezniro.cli import OneLineParser, guarded, load_simulation
+from dezniro.cli import OneLineParser, load_simulation
+from dezniro.commands import guarded
 from dezniro.errors import DezniroError, InputError
 
 

@@ -1,0 +1,64 @@
+"""The console scripts' entry points (``[project.scripts]`` in pyproject.toml).
+
+A console script imports its entry point's module before it calls anything, and a Ctrl-C while that import
+runs is a traceback nobody can catch. So the entry points live here, in a module that imports only the
+standard library, and each imports its command inside ``guarded``: from here on a Ctrl-C at any moment is one
+line and exit 130 (the commands handle theirs once running), and SIGTERM is handled as Ctrl-C. What runs
+before this module is Python's own start-up and ``dezniro/__init__.py``, which is kept light for this reason.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable
+from typing import Any
+
+
+def _terminated(signum: int, frame: Any) -> None:
+    """SIGTERM is handled as Ctrl-C: the run stops, its folder says so, nothing is half-written."""
+    raise KeyboardInterrupt
+
+
+def guarded(prog: str, entry: Callable[[], int]) -> int:
+    """Run ``entry`` with SIGTERM handled as Ctrl-C, and a Ctrl-C that escapes it (only one during start-up
+    can) reported in one line, exit 130."""
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
+        signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return entry()
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted before it started; nothing was written", file=sys.stderr)
+        return 130
+
+
+def run_scenario() -> int:
+    """``run-scenario`` (dezniro.cli.main)."""
+    def entry() -> int:
+        from dezniro.cli import main
+        return main()
+    return guarded("run-scenario", entry)
+
+
+def replay() -> int:
+    """``replay`` (dezniro.cli.replay_main)."""
+    def entry() -> int:
+        from dezniro.cli import replay_main
+        return replay_main()
+    return guarded("replay", entry)
+
+
+def run_sweep() -> int:
+    """``run-sweep`` (dezniro.campaign.cli.sweep_main)."""
+    def entry() -> int:
+        from dezniro.campaign.cli import sweep_main
+        return sweep_main()
+    return guarded("run-sweep", entry)
+
+
+def run_tune() -> int:
+    """``run-tune`` (dezniro.campaign.cli.tune_main)."""
+    def entry() -> int:
+        from dezniro.campaign.cli import tune_main
+        return tune_main()
+    return guarded("run-tune", entry)
