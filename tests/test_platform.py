@@ -122,12 +122,13 @@ def test_an_import_cycle_is_caught(tmp_path):
 
 
 def test_no_function_local_imports_of_the_package():
-    """Function-local imports are kept for optional dependencies only: none of dezniro's own modules (the CLI's
-    entry point imports the package after argparse, so --help stays instant and a MuJoCo that cannot load is
-    one line, not a traceback)."""
+    """Function-local imports are kept for optional dependencies only: none of dezniro's own modules (except in
+    the commands: the console scripts' entry points import their command inside the Ctrl-C guard, and the CLI
+    imports the package after argparse, so --help stays instant and a MuJoCo that cannot load is one line, not
+    a traceback)."""
     offenders = []
     for path in (REPO_ROOT / "dezniro").rglob("*.py"):
-        if path.name == "cli.py":
+        if path.name in ("cli.py", "commands.py"):
             continue
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if line.startswith((" ", "\t")) and line.strip().startswith(("from dezniro", "import dezniro")):
