@@ -81,6 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=float, help="override duration_s [s]")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scenario key, e.g. --set controller.kp=[400,400,400] (repeatable)")
+    parser.add_argument("--controller", action="append", default=[], metavar="GROUP=FILE.py:CLASS",
+                        help="your controller for an actuator group (arm, left_arm, right_arm, left_gripper, "
+                             "right_gripper, base) in place of the task's, or GROUP=hold; overrides the file's "
+                             "[controllers] (repeatable; see dezniro.control.plugin)")
     parser.add_argument("--width", type=int, help="video width [px]")
     parser.add_argument("--height", type=int, help="video height [px]")
     parser.add_argument("--fps", type=float, help="video frame rate [1/s]")
@@ -144,9 +148,18 @@ def viewer_problem(args: argparse.Namespace, live: bool) -> str | None:
     return None
 
 
+def controller_overrides(flags: Sequence[str]) -> list[str]:
+    """``--controller GROUP=FILE.py:CLASS`` (the file relative to the current folder) or ``GROUP=hold`` as
+    overrides of the scenario's ``controllers.GROUP`` (a missing file or class is one line naming the flag)."""
+    from dezniro.control.plugin import as_override
+
+    return [as_override(text.partition("=")[0], text.partition("=")[2], Path.cwd(), f"--controller {text}")
+            for text in flags]
+
+
 def overrides_from(args: argparse.Namespace) -> list[str]:
     """Every command-line change to the scenario, as ``--set`` overrides (validated like the file)."""
-    out = list(args.set)
+    out = list(args.set) + controller_overrides(args.controller)
     for flag, key in (("seed", "seed"), ("duration", "duration_s"), ("width", "video.width"),
                       ("height", "video.height"), ("fps", "video.fps")):
         value = getattr(args, flag)
@@ -240,6 +253,8 @@ def _main(argv: Sequence[str] | None) -> int:
         return err.exit_code
     progress.done()
     m = report.metrics
+    if report.traceback:  # a controller of the user's raised: its frames, then the verdict
+        print(report.traceback, file=sys.stderr, end="")
     if args.json:
         print(json.dumps(m, indent=2, sort_keys=True))
     else:

@@ -13,7 +13,7 @@ import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from dezniro import __version__
+from dezniro.control.plugin import ControllerRaised, Origin, controllers_record
 from dezniro.errors import (
     EXIT_BAD_INPUT,
     EXIT_RUN_FAILED,
@@ -36,7 +37,7 @@ from dezniro.errors import (
     UnreachablePose,
 )
 from dezniro.io import write_bytes_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
-from dezniro.metrics.record import Scalar
+from dezniro.metrics.record import MetricsRecord, Scalar
 from dezniro.names import resolve
 from dezniro.report import write_index, write_report
 from dezniro.report.page import SCENARIO_COPY
@@ -55,6 +56,7 @@ from dezniro.tasks.base import (
     SimulatedTask,
     SweepTask,
     Task,
+    build_run,
     rows_sim_time_s,
     run_baselines,
     run_row,
@@ -95,6 +97,7 @@ class TaskResult:
     hint: str | None = None
     summary: str | None = None
     sim_time_s: float = 0.0
+    record: MetricsRecord | None = None  # the task's typed metrics (None for an unreachable pose)
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,8 @@ class Report:
     wall_s: float
     out_dir: Path
     summary: str | None = None
+    traceback: str | None = None  # a user's controller raised: the traceback of the user's frames
+    result: TaskResult | None = None  # what the task produced (None when the run stopped before results)
 
 
 LOCK_FILE = ".run.lock"
@@ -199,9 +204,10 @@ def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear:
     return OutDir(out_dir, lock)
 
 
-def prepare(scenario: Scenario[Any]) -> Prepared | None:
+def prepare(scenario: Scenario[Any], controllers: Mapping[str, Any] | None = None) -> Prepared | None:
     """Build a simulating task's run once, or a sweep's video row (None for a task without physics, or a sweep
-    whose video shows no row)."""
+    whose video shows no row), with the file's ``[controllers]`` and ``controllers`` (by group: instances or
+    ``file.py:Class``, from the Python API) in place of the task's own."""
     task = task_of(scenario)
     if isinstance(task, SweepTask):
         row = task.video_row(scenario)
@@ -211,13 +217,14 @@ def prepare(scenario: Scenario[Any]) -> Prepared | None:
     if not isinstance(task, SimulatedTask):
         return None
     try:
-        built = task.build(scenario)
+        built = build_run(task, scenario, controllers)
     except UnreachablePose as err:
         return Prepared(unreachable=err)  # a result of the run (it reports the residuals), not bad input
     return Prepared(ended=built) if isinstance(built, Ended) else Prepared(built=built)
 
 
-def preflight(scenario: Scenario[Any], video: bool) -> Prepared | None:
+def preflight(scenario: Scenario[Any], video: bool,
+              controllers: Mapping[str, Any] | None = None) -> Prepared | None:
     """What can be refused before anything runs or any folder is made: the run built once (its model, names
     and control period checked), and for a run with a video the encoder and the camera it looks through. The
     result is handed to ``execute``, which runs it without building again.
@@ -230,7 +237,7 @@ def preflight(scenario: Scenario[Any], video: bool) -> Prepared | None:
             imageio_ffmpeg.get_ffmpeg_exe()
         except RuntimeError as err:
             raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
-    prepared = prepare(scenario)
+    prepared = prepare(scenario, controllers)
     if video and prepared is not None and prepared.built is not None:
         camera = scenario.params.video.camera  # a sweep's video row looks through the sweep's camera
         try:
@@ -280,6 +287,8 @@ def execute(
     ctx = RunContext(out_dir=out_dir, video=video, progress=progress, jobs=jobs, live=live)
     before = set(out_dir.iterdir())
     result: TaskResult | None = None
+    user_traceback = None
+    origins = prepared.built.origins if prepared is not None and prepared.built is not None else {}
     try:
         result = run_task(task, scenario, ctx, prepared)
     except SimulationDiverged as err:
@@ -287,6 +296,9 @@ def execute(
         exit_code = EXIT_TASK_FAILED
     except ControllerFailed as err:
         metrics = {**header, "success": False, "reason": str(err)}
+        if isinstance(err, ControllerRaised):  # a user's controller raised: which group, when
+            metrics.update(controller_failed=err.group, controller_failed_at_s=round(err.time_s, 9))
+            user_traceback = err.traceback
         exit_code = EXIT_TASK_FAILED
     except KeyboardInterrupt:
         metrics = {**header, "success": False, "reason": INTERRUPTED, "interrupted": True}
@@ -317,7 +329,7 @@ def execute(
     # one that came meanwhile is then recorded in metrics.json and the run exits 130.
     with deferred_signals() as pending:
         try:
-            write_results(scenario, out_dir, metrics, result, wall_s, video)
+            write_results(scenario, out_dir, metrics, result, wall_s, video, origins)
         except OSError as err:
             remove_new(out_dir, before)
             raise RunFault(f"cannot write the run's results into {out_dir}: {first_line(err)}; nothing of the run "
@@ -333,7 +345,7 @@ def execute(
             write_index(out_dir.parent)
         except OSError:
             pass  # the folder of runs is not writable: the run's own results are complete, the index is a convenience
-    return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None)
+    return Report(metrics, exit_code, wall_s, out_dir, result.summary if result else None, user_traceback, result)
 
 
 def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
@@ -372,7 +384,7 @@ def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
         shown = task.video_row(scenario)
         if shown is not None and ctx.out_dir is not None:
             built_row = prepared.built if prepared is not None and prepared.built is not None else (
-                task.row_task.build(shown))
+                build_run(task.row_task, shown))
             if isinstance(built_row, Built):
                 if ctx.video:
                     simulate(built_row, shown, RunContext(out_dir=ctx.out_dir, video=True))
@@ -383,7 +395,7 @@ def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
     files = task.write_files(params, ctx.out_dir, outcome) if ctx.out_dir is not None else []
     return TaskResult(metrics=result.metrics.flat(), arrays={**outcome.log, **result.references}, spec=spec,
                       files=files, hint=result.hint, summary=task.summary(params, result.metrics),
-                      sim_time_s=sim_time_s)
+                      sim_time_s=sim_time_s, record=result.metrics)
 
 
 def run_rows(task: SimulatedTask[Any, Any, Any], rows: Sequence[Scenario[Any]], jobs: int) -> list[RowRun]:
@@ -433,7 +445,7 @@ def record_interrupted(scenario: Scenario, out_dir: Path) -> None:
 
 
 def write_results(scenario: Scenario, out_dir: Path, metrics: Metrics, result: TaskResult | None, wall_s: float,
-                  video: bool) -> None:
+                  video: bool, origins: Mapping[str, Origin] | None = None) -> None:
     """metrics.json, the trajectory, the model, run.json with the scenario's copy, and the report."""
     write_json_atomic(out_dir / "metrics.json", metrics)
     if result is not None and result.arrays:
@@ -441,7 +453,7 @@ def write_results(scenario: Scenario, out_dir: Path, metrics: Metrics, result: T
     if result is not None and result.spec is not None:
         write_text_atomic(out_dir / "scene.xml", result.spec.to_xml())
         write_bytes_atomic(out_dir / "scene.mjb", compiled_model_bytes(result.spec))
-    write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video)
+    write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video, origins)
     write_report(out_dir)
 
 
@@ -488,10 +500,12 @@ def versions() -> dict[str, str]:
 
 
 def write_run_record(
-    scenario: Scenario, out_dir: Path, metrics: Metrics, wall_s: float, sim_s: float, video: bool
+    scenario: Scenario, out_dir: Path, metrics: Metrics, wall_s: float, sim_s: float, video: bool,
+    origins: Mapping[str, Origin] | None = None,
 ) -> None:
-    """``run.json`` (how the run was made: file, overrides, criteria as judged, times, versions) and
-    ``scenario.toml``, the file's text as it was when the run started."""
+    """``run.json`` (how the run was made: file, overrides, the controllers of the user's that ran in place of
+    the task's, criteria as judged, times, versions) and ``scenario.toml``, the file's text as it was when the
+    run started."""
     try:
         text = scenario.source.read_text(encoding="utf-8")
     except OSError:
@@ -507,6 +521,7 @@ def write_run_record(
             "description": scenario.common.description,
             "scenario_file": str(scenario.source),
             "overrides": list(scenario.overrides),
+            "controllers": controllers_record(scenario, origins or {}),
             "criteria": criteria_record(scenario, metrics),
             "wall_time_s": wall_s,
             "sim_time_s": sim_s,

@@ -3,6 +3,7 @@ under random control with no warning (Menagerie's model test) and follows the on
 
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -114,7 +115,7 @@ def test_actuator_sets_have_bakers_limits():
 def _make_denir_mjcf():
     import importlib.util
 
-    from dezniro.paths import REPO_ROOT
+    REPO_ROOT = Path(__file__).resolve().parent.parent
 
     spec = importlib.util.spec_from_file_location("make_denir_mjcf", REPO_ROOT / "scripts" / "make_denir_mjcf.py")
     module = importlib.util.module_from_spec(spec)

@@ -6,6 +6,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,8 @@ from scipy.spatial.transform import Rotation
 from dezniro import runner
 from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
 from dezniro.metrics import driving
-from dezniro.paths import REPO_ROOT, SCENARIOS_DIR
+from dezniro.paths import SCENARIOS_DIR
+
 from dezniro.plan.grid import OccupancyMap
 from dezniro.plan.paths import clearance_along, min_clearance_m
 from dezniro.runner import run_task
@@ -23,6 +25,8 @@ from dezniro.sim import loop
 from dezniro.tasks import load
 from dezniro.tasks.base import RunContext
 from dezniro.tasks.drive import DriveTask
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 EXE = [sys.executable, "-m", "dezniro.cli"]
 HEADLESS_RUN = RunContext(out_dir=None, video=False, jobs=1)

@@ -6,16 +6,18 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
 from dezniro.errors import OutputError
-from dezniro.paths import REPO_ROOT
 from dezniro.runner import run_task
 from dezniro.tasks import TASKS, load
 from dezniro.tasks.base import HEADLESS
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 EXE = [sys.executable, "-m", "dezniro.cli"]
 
@@ -78,6 +80,8 @@ def _modules():
 # only fails when its module is imported first; each module imported first is one order.
 IMPORT_ORDERS = """
 import importlib, json, sys, traceback
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 for order in json.loads(sys.argv[1]):
     for name in [m for m in sys.modules if m == "dezniro" or m.startswith("dezniro.")]:
         del sys.modules[name]

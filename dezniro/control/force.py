@@ -66,6 +66,21 @@ class ForceGains:
     joint_kd: float = field(default=0.0, metadata={"min": 0.0, "max": 50.0, "unit": "N·m·s/rad"})
 
 
+@dataclass(frozen=True)
+class ForceStage:
+    """What the force stage asks, as a torque task hands it to a controller of the user's: when it starts [s],
+    its phases (each a force [N], a reference point [m] or None for where the phase starts, and its stop: past
+    ``stop_y_m`` or after ``max_s``; ``release`` opens the gripper), how many times they repeat, the gains, whether
+    gravity is compensated, and the follow-through after a release [s]."""
+
+    start_s: float
+    phases: tuple[ForcePhase, ...]
+    cycles: int
+    gains: ForceGains
+    compensate: bool
+    follow_s: float
+
+
 class TorqueArm:
     """One arm through its torque motors: servo along ``timeline`` until ``force_s``, the force phases, hold."""
 

@@ -231,10 +231,14 @@ class GripperSequence:
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self._out = np.zeros(self.n)
 
-    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+    def target(self, t: float) -> float:
+        """Each finger's target opening at time t [m]: the last command given by then."""
         target = FINGER_OPEN_M
         for t_cmd, value in self.timeline.gripper:
-            if t_cmd <= data.time + 1e-9:
+            if t_cmd <= t + 1e-9:
                 target = value
-        self._out[:] = target
+        return target
+
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        self._out[:] = self.target(data.time)
         return self._out

@@ -41,7 +41,7 @@ from dezniro.scenario import Scenario
 from dezniro.sim.episode import Episode
 from dezniro.tasks import load as load_scenario
 from dezniro.tasks import task_of
-from dezniro.tasks.base import Built, Ended, SimulatedTask, SweepTask, run_baselines
+from dezniro.tasks.base import Built, Ended, SimulatedTask, SweepTask, build_run, run_baselines
 
 
 class EpisodePhysics(Physics):  # type: ignore[misc]  # dm_control ships no types: its Physics is Any to mypy
@@ -150,7 +150,7 @@ def make(scenario: Scenario[Any], seed: int | None = None) -> control.Environmen
     if found is None:
         raise ScenarioError(f"{scenario.source}: task '{scenario.common.task}' does not simulate: no environment")
     task, scenario = found
-    built = task.build(scenario)
+    built = build_run(task, scenario)
     if isinstance(built, Ended):
         raise ScenarioError(f"{scenario.source}: nothing to step: {built.measured.hint}")
     physics = EpisodePhysics.from_model(WrappedModel(built.episode.model))
@@ -168,7 +168,7 @@ def play_scripted(env: control.Environment) -> tuple[dm_env.TimeStep, int]:
     returns the last TimeStep and the number of steps."""
     task: EpisodeTask = env.task
     ts = env.reset()
-    controller, data = task.built.controller, task.episode.data
+    controller, data = task.built.controller(), task.episode.data
     controller.reset(task.episode.model, data)
     steps = 0
     while not ts.last():

@@ -1,7 +1,7 @@
 """What every scenario file has, and the typed scenario a task receives.
 
 The top-level keys every task reads are here (``description``, ``task``, ``name``, ``seed``, ``[[success]]``,
-``[expect]``, ``[ci]``). Everything else in a file belongs to its task: the task's ``Params`` dataclass
+``[expect]``, ``[ci]``, ``[controllers]``). Everything else in a file belongs to its task: the task's ``Params`` dataclass
 declares it (for a simulating task ``duration_s``, ``control_dt_s``, ``[video]`` and its own sections), so
 a key that the task does not read is an unknown key, not silently ignored.
 """
@@ -16,6 +16,8 @@ from typing import Any, Generic, TypeVar
 
 P = TypeVar("P")
 NAME = re.compile(r"[^/\\\x00]{1,100}")  # a folder name: no path separator
+# A controller of the user's for an actuator group: "path/to/file.py:ClassName" (dezniro.control.plugin).
+CONTROLLER_SPEC = re.compile(r"(?P<file>.+\.py):(?P<cls>[A-Za-z_][A-Za-z0-9_]*)")
 
 
 @dataclass(frozen=True)
@@ -73,12 +75,19 @@ class Common:
     success: tuple[Criterion, ...] = ()
     expect: Expect = Expect()
     ci: CiConfig = CiConfig()
+    # An actuator group's controller in place of the task's own: "hold" (stay where it starts) or a class of
+    # the user's, "path/to/file.py:ClassName" (relative to the scenario file; see dezniro.control.plugin).
+    controllers: dict[str, str] = field(default_factory=dict)
 
     def check(self) -> tuple[str, str] | None:
-        """A name is a plain folder name (runs go to ``runs/<name>-<time>``): no path separator, not hidden."""
+        """A name is a plain folder name (runs go to ``runs/<name>-<time>``): no path separator, not hidden;
+        a controller is ``hold`` or ``file.py:ClassName``."""
         if self.name and (not NAME.fullmatch(self.name) or self.name.startswith(".")):
             return "name", (f"expected a folder name of 1 to 100 characters, without '/' or '\\' and not "
                             f"starting with '.', got {self.name!r}")
+        for group, text in self.controllers.items():
+            if text != "hold" and not CONTROLLER_SPEC.fullmatch(text):
+                return f"controllers.{group}", f"expected 'hold' or 'path/to/file.py:ClassName', got {text!r}"
         return None
 
 

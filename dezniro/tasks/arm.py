@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from dezniro import plots
 from dezniro.control.joint_trajectory import Feedforward, JointTrajectoryController
 from dezniro.control.pid import MAX_KD, MAX_KI, MAX_KP, PidGains
+from dezniro.control.plugin import Handout, sampled
 from dezniro.control.trajectory import Segment, piecewise_reference
 from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.arm3 import Arm3
@@ -307,7 +308,8 @@ class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name
         theirs = baselines[0].params.controller if baselines else None
         state = ArmState(q_ref, qd_ref, np.abs(model.actuator_ctrlrange).min(axis=1),
                          theirs.kp + theirs.kd if theirs is not None else ())
-        return Built(spec, episode, controller, logger, state, markers, baselines)
+        handout = Handout(reference=sampled(q_ref, qd_ref, qdd_ref, p.control_dt_s))
+        return Built(spec, episode, {"arm": controller}, logger, state, markers, baselines, {"arm": handout})
 
     def measure(self, params: ArmTargetsParams, state: ArmState, log: Arrays,
                 baselines: Sequence[RowRun] = ()) -> Measured[ArmMetrics]:

@@ -22,9 +22,10 @@ so what a success criterion may name is derived from the type. A new task is one
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar
@@ -33,6 +34,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.control.groups import GroupedController
+from dezniro.control.plugin import Handout, Origin, Plugged, plug
 from dezniro.errors import ModelError, ScenarioError, SimulationDiverged, UnreachablePose
 from dezniro.metrics.record import MetricsRecord
 from dezniro.names import compile_spec
@@ -88,17 +91,26 @@ class Measured(Generic[M]):
 
 @dataclass(frozen=True)
 class Built(Generic[S]):
-    """One simulated run, built and not yet run: the model's spec, the episode, its controller and logger, the
-    task's state for its measurement, the markers the video draws, and the scenarios the measurement compares
-    against (each run headless by the runner and handed to ``measure`` as a ``RowRun``)."""
+    """One simulated run, built and not yet run: the model's spec, the episode, the controller of each actuator
+    group (a group left out holds where it starts), its logger, the task's state for its measurement, the
+    markers the video draws, the scenarios the measurement compares against (each run headless by the runner
+    and handed to ``measure`` as a ``RowRun``), and what each group's controller is given besides the model:
+    its reference in time (``handouts``; what a user's controller in that group receives, see
+    ``dezniro.control.plugin``)."""
 
     spec: mujoco.MjSpec
     episode: Episode
-    controller: Controller
+    controllers: Mapping[str, Controller]
     logger: TrajectoryLogger
     state: S
     markers: MarkerFn | None = None
     baselines: tuple[Scenario[Any], ...] = ()
+    handouts: Mapping[str, Handout] = field(default_factory=dict)
+    origins: Mapping[str, Origin] = field(default_factory=dict)  # the user's controllers by group
+
+    def controller(self) -> GroupedController:
+        """One controller for the whole robot: each group's command into its actuators."""
+        return GroupedController(self.episode.groups, self.controllers)
 
 
 @dataclass(frozen=True)
@@ -234,6 +246,29 @@ def compile_checked(spec: mujoco.MjSpec, scenario: Scenario[Any], control_dt_s: 
     return model
 
 
+def build_run(task: SimulatedTask[Any, S, Any], scenario: Scenario[Any],
+              controllers: Mapping[str, Any] | None = None) -> Built[S] | Ended[S, Any]:
+    """The task's run with the scenario's ``[controllers]`` in place of the task's own, then ``controllers``
+    (instances or ``file.py:Class`` by group, from the Python API): every way of running a scenario builds it
+    here, so a user's controller runs wherever the task's would.
+
+    Raises:
+        ScenarioError: a group or a controller that cannot be plugged in (before anything runs).
+        UnreachablePose: as ``task.build``.
+    """
+    built = task.build(scenario)
+    if isinstance(built, Ended) or not (scenario.common.controllers or controllers):
+        return built
+    source = scenario.source
+    plugged = plug(built.episode.groups, built.controllers, built.handouts, built.episode.control_dt_s,
+                   scenario.common.controllers, source.parent, lambda g: f"{source}: key 'controllers.{g}'")
+    if controllers:
+        plugged = plug(built.episode.groups, plugged, built.handouts, built.episode.control_dt_s, controllers,
+                       Path.cwd(), lambda g: f"controllers[{g!r}]")
+    origins = {g: c.origin for g, c in plugged.items() if isinstance(c, Plugged)}
+    return dataclasses.replace(built, controllers=plugged, origins=origins)
+
+
 def simulate(built: Built[Any], scenario: Scenario[Any], ctx: RunContext) -> Arrays:
     """Run the built episode through the run loop (recording video when asked) and return the log's arrays,
     derived in one replay. The runner and the sweeps' row runner call it; no task does."""
@@ -247,7 +282,7 @@ def simulate(built: Built[Any], scenario: Scenario[Any], ctx: RunContext) -> Arr
         added.append(ctx.live)
     episode.observers.extend(added)
     try:
-        run(episode, built.controller, scenario.seed, ctx.progress)
+        run(episode, built.controller(), scenario.seed, ctx.progress)
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -266,7 +301,7 @@ def run_row(task: SimulatedTask[Any, Any, Any], scenario: Scenario[Any]) -> RowR
     measurement, the reason, and for a divergence its log up to it and ``diverged_s``, the time of its last
     good state."""
     try:
-        built = task.build(scenario)
+        built = build_run(task, scenario)
     except UnreachablePose as err:
         return RowRun(None, {}, None, failure=f"unreachable pose: {err}")
     if isinstance(built, Ended):

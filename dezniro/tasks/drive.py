@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
-from dezniro.control.groups import GroupedController
+from dezniro.control.plugin import Handout, PathReference
 from dezniro.control.pure_pursuit import PurePursuit, PursuitParams
 from dezniro.metrics import driving
 from dezniro.metrics.record import MetricsRecord
@@ -147,8 +147,9 @@ class DriveTask(SimulatedTask[DriveParams, Planned, DriveMetrics], name="drive")
         logger = TrajectoryLogger(sites=("base/center",), watch_contacts={"base_obstacle": (robot_geoms, wall_geoms)})
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           groups=world.groups)
-        return Built(spec, episode, GroupedController(world.groups, controllers), logger, planned,
-                     lambda t: markers)
+        waypoints = np.asarray(path, dtype=float)
+        handouts = {"base": Handout(reference=lambda t: PathReference(waypoints.copy()))}
+        return Built(spec, episode, controllers, logger, planned, lambda t: markers, handouts=handouts)
 
     def measure(self, params: DriveParams, state: Planned, log: Arrays,
                 baselines: Sequence[RowRun] = ()) -> Measured[DriveMetrics]:

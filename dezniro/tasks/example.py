@@ -17,6 +17,7 @@ import numpy as np
 
 from dezniro.control.joint_trajectory import JointTrajectoryController
 from dezniro.control.pid import MAX_KD, MAX_KP, PidGains
+from dezniro.control.plugin import Handout, sampled
 from dezniro.metrics.record import MetricsRecord, family
 from dezniro.scenario import Scenario
 from dezniro.scenes.asset import ModelConfig, build_spec
@@ -64,7 +65,9 @@ class HoldTask(SimulatedTask[HoldParams, None, HoldMetrics], name="example-hold"
         logger = TrajectoryLogger(sites=("ee",))
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           groups={"arm": JOINTS})
-        return Built(spec, episode, pd, logger, None)
+        # a controller of the user's in the arm group is handed this reference (dezniro.control.plugin)
+        handout = Handout(reference=sampled(pose, still, still, p.control_dt_s))
+        return Built(spec, episode, {"arm": pd}, logger, None, handouts={"arm": handout})
 
     def measure(self, params: HoldParams, state: None, log: Arrays,
                 baselines: Sequence[RowRun] = ()) -> Measured[HoldMetrics]:

@@ -8,14 +8,13 @@ MuJoCo's contacts and the brick's pose (``dezniro.metrics.manipulation``).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 import mujoco
 import numpy as np
 
-from dezniro.control.groups import GroupedController
+from dezniro.control.plugin import GripperReference, Handout, JointReference
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError
 from dezniro.metrics import manipulation
@@ -46,8 +45,6 @@ from dezniro.tasks.base import (
     compile_checked,
 )
 
-ArmController = Literal["sequence", "hold"]
-
 
 @dataclass(frozen=True)
 class GoalConfig:
@@ -69,8 +66,9 @@ class TableRobotConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class ManipulateParams(SimulationParams):
-    """The manipulation task's keys: the robot, the objects, the goal, the steps, and each actuator group's
-    controller: ``sequence`` (play this arm's steps; the default) or ``hold`` (stay where it starts)."""
+    """The manipulation task's keys: the robot, the objects, the goal and the steps (each arm's and gripper's
+    timeline; ``[controllers]``, a key of every file, may set a group to ``hold`` or to a controller of the
+    user's, which is handed the timeline as its reference)."""
 
     goal: GoalConfig
     steps: tuple[StepConfig, ...] = field(metadata={"min_len": 1})
@@ -79,7 +77,6 @@ class ManipulateParams(SimulationParams):
     walls: tuple[WallConfig, ...] = ()
     sponges: tuple[SpongeConfig, ...] = ()
     spheres: tuple[SphereConfig, ...] = ()
-    controllers: dict[str, ArmController] = field(default_factory=dict)
 
     def objects(self) -> ObjectsConfig:
         """The objects to build."""
@@ -120,6 +117,16 @@ class ManipulateState:
     dofs: Mapping[str, int]
 
 
+def joint_reference(arm: ArmSequence) -> Callable[[float], JointReference]:
+    """An arm's timeline as the reference a user's controller of that arm is handed."""
+    return lambda t: JointReference(*arm.reference(t))
+
+
+def gripper_reference(gripper: GripperSequence) -> Callable[[float], GripperReference]:
+    """A gripper's timeline as the reference a user's controller of that gripper is handed."""
+    return lambda t: GripperReference(gripper.target(t))
+
+
 class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, ManipulateMetrics], name="manipulate"):
     """``task = "manipulate"``."""
 
@@ -127,7 +134,7 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
         p = scenario.params
         src = scenario.source
         groups = table.build(p.robot(), ObjectsConfig()).groups
-        for group in p.controllers:
+        for group in scenario.common.controllers:
             if group not in groups:
                 raise ScenarioError(f"{src}: key 'controllers.{group}': no such actuator group; "
                                     f"valid: {', '.join(groups)}")
@@ -143,10 +150,10 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
             if step.xyz_m is None and step.gripper is None:
                 continue
             group = f"{step.arm}_gripper" if step.gripper else f"{step.arm}_arm"
-            if p.controllers.get(group, "sequence") != "sequence":
+            if scenario.common.controllers.get(group) == "hold":
                 raise ScenarioError(f"{src}: key 'steps[{i}].arm': the {group} group holds "
                                     f"(controllers.{group} = 'hold'), so this step would never run")
-            if group.endswith("_arm") and p.denir.arms != "position":
+            if group.endswith("_arm") and p.denir.arms != "position" and group not in scenario.common.controllers:
                 raise ScenarioError(f"{src}: key 'denir.arms': the steps play through joint position servos, "
                                     f"not {p.denir.arms} actuators; set controllers.{group} = 'hold' or use "
                                     "'position'")
@@ -176,12 +183,13 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
         target_xy = scratch.site(p.goal.target).xpos[:2].copy()
         timelines, t_end, _ = plan_sequence(model, scratch.qpos.copy(), p.steps)
         controllers: dict[str, Controller] = {}
-        for side in ARMS:
-            if p.controllers.get(f"{side}_arm", "sequence") == "sequence":
-                controllers[f"{side}_arm"] = ArmSequence(side, timelines[side],
-                                                         q_arms[joint_qpos_indices(model, side)].copy())
-            if p.controllers.get(f"{side}_gripper", "sequence") == "sequence":
-                controllers[f"{side}_gripper"] = GripperSequence(timelines[side])
+        handouts: dict[str, Handout] = {}
+        for side in ARMS:  # a group the file sets to hold, or to a controller of the user's, is replaced later
+            arm = ArmSequence(side, timelines[side], q_arms[joint_qpos_indices(model, side)].copy())
+            gripper = GripperSequence(timelines[side])
+            controllers[f"{side}_arm"], controllers[f"{side}_gripper"] = arm, gripper
+            handouts[f"{side}_arm"] = Handout(reference=joint_reference(arm))
+            handouts[f"{side}_gripper"] = Handout(reference=gripper_reference(gripper))
         probe = probes(p)
         geom = {name: [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, name)] for pair in probe.watch().values()
                 for name in pair}
@@ -201,7 +209,7 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
         dofs = {f"{side}_{j}": int(model.jnt_dofadr[model.joint(f"{side}/{j}").id]) for side in ARMS
                 for j in ARM_JOINTS}
         state = ManipulateState((float(target_xy[0]), float(target_xy[1])), float(t_end), dofs)
-        return Built(world.spec, episode, GroupedController(world.groups, controllers), logger, state)
+        return Built(world.spec, episode, controllers, logger, state, handouts=handouts)
 
     def measure(self, params: ManipulateParams, state: ManipulateState, log: Arrays,
                 baselines: Sequence[RowRun] = ()) -> Measured[ManipulateMetrics]:

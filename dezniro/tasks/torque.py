@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
-from dezniro.control.force import ForceGains, ForcePhase, TorqueArm, TorqueGripper
-from dezniro.control.groups import GroupedController
+from dezniro.control.force import ForceGains, ForcePhase, ForceStage, TorqueArm, TorqueGripper
+from dezniro.control.plugin import GripperReference, Handout, JointReference
 from dezniro.control.sequence import FINGER_OPEN_M, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.ik import ArmIk
@@ -297,8 +297,13 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         force_s = t_end + p.force_delay_s
         arm = TorqueArm(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy(), force_s,
                         p.force.phases, p.force.cycles, p.force.gains, p.force.compensate, p.force.follow_s)
-        controllers: dict[str, Controller] = {f"{side}_arm": arm,
-                                              f"{side}_gripper": TorqueGripper(timelines[side], arm)}
+        fingers = TorqueGripper(timelines[side], arm)
+        controllers: dict[str, Controller] = {f"{side}_arm": arm, f"{side}_gripper": fingers}
+        stage = ForceStage(force_s, p.force.phases, p.force.cycles, p.force.gains, p.force.compensate,
+                           p.force.follow_s)
+        handouts = {f"{side}_arm": Handout(reference=lambda t: JointReference(*arm.servo_ref.reference(t)),
+                                           force=stage),
+                    f"{side}_gripper": Handout(reference=lambda t: GripperReference(fingers.sequence.target(t)))}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
         both_arms = watch["arm_table"][0]
         bodies: list[str] = []
@@ -334,7 +339,7 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
             torque_limits=np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1),
             finger_actuator=model.actuator(f"{side}/finger_left").id,
             thrown_dof=int(model.jnt_dofadr[model.joint(p.throw.object).id]) if p.throw is not None else -1)
-        return Built(world.spec, episode, GroupedController(world.groups, controllers), logger, state)
+        return Built(world.spec, episode, controllers, logger, state, handouts=handouts)
 
     def measure(self, params: TorqueParams, state: TorqueState, log: Arrays,
                 baselines: Sequence[RowRun] = ()) -> Measured[TorqueMetrics]:

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from dezniro import plots
 from dezniro.control.cartesian import PoseTrajectory
-from dezniro.control.groups import GroupedController
+from dezniro.control.plugin import GripperReference, Handout, HandPose
 from dezniro.control.sequence import FINGER_CLOSED_M, FINGER_OPEN_M, GripperSequence, Timeline
 from dezniro.control.velocity import (
     CommandStream,
@@ -306,8 +306,11 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
         stream = StopAt(inner, c.stop_commands_s) if c.stop_commands_s > 0 else inner
         watchdog_s = c.watchdog_periods * p.control_dt_s if c.watchdog else None
         gripper = Timeline(gripper=[(0.0, FINGER_OPEN_M)] + ([(close_s, FINGER_CLOSED_M)] if close_s else []))
+        fingers = GripperSequence(gripper)
         controllers: dict[str, Controller] = {f"{side}_arm": CommandStream(stream, watchdog_s),
-                                              f"{side}_gripper": GripperSequence(gripper)}
+                                              f"{side}_gripper": fingers}
+        handouts = {f"{side}_arm": Handout(reference=lambda t: HandPose(*path.at(t)[:2])),
+                    f"{side}_gripper": Handout(reference=lambda t: GripperReference(fingers.target(t)))}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
         both_arms = watch["arm_table"][0]
         for sphere in p.spheres:
@@ -333,7 +336,7 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
         joints = [model.joint(f"{side}/{j}").id for j in ARM_JOINTS]
         state = VelocityState(path, q_des, probes, tuple(idx), tuple(int(model.jnt_dofadr[j]) for j in joints), acts,
                               np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1), model.jnt_range[joints].copy())
-        return Built(world.spec, episode, GroupedController(world.groups, controllers), logger, state)
+        return Built(world.spec, episode, controllers, logger, state, handouts=handouts)
 
     def measure(self, params: VelocityParams, state: VelocityState, log: Arrays,
                 baselines: Sequence[RowRun] = ()) -> Measured[VelocityMetrics]:
