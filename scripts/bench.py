@@ -72,7 +72,7 @@ def bench_step_loop(name: str) -> dict[str, float]:
     for _ in range(REPEATS if n_ticks > 5000 else 3):
         sc, setup = _fresh(name)
         t0 = time.perf_counter()
-        loop.run(setup.episode, setup.controller, sc.seed)
+        loop.run(setup.episode, setup.controller(), sc.seed)
         ours.append((time.perf_counter() - t0) / n_ticks)
         final = setup.episode.data.qpos.copy()
         controls = list(setup.logger.field("ctrl")[:n_ticks].copy())
@@ -118,7 +118,7 @@ def bench_controller_cost(name: str) -> dict[str, float]:
     """The velocity controller's cost per tick (twist, Jacobian, pseudoinverse, projection; or mink's QP) against
     one physics step of the same model, timed on the states of one run."""
     sc, setup = _fresh(name)
-    ep, controller = setup.episode, setup.controller
+    ep, controller = setup.episode, setup.controller()
     ep.reset(sc.seed)
     controller.reset(ep.model, ep.data)
     arm = controller.controllers[f"{sc.params.arm}_arm"]  # type: ignore[attr-defined]

@@ -165,7 +165,7 @@ def test_the_base_rolls_on_its_wheels_and_ramps_its_commands():
     damping is applied after the contact solve); the arena's discrete integrator solves them together."""
     sc = load("drive-prm")
     setup = DriveTask().build(sc)
-    loop.run(setup.episode, setup.controller, sc.seed)
+    loop.run(setup.episode, setup.controller(), sc.seed)
     arrays = setup.logger.arrays()
     m = setup.episode.model
     q, v, u = arrays["qpos"], arrays["qvel"], arrays["ctrl"]

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dezniro import runner
-from dezniro.control.force import ForceGains, ForcePhase, TorqueArm
-from dezniro.control.sequence import Timeline
+from dezniro.control.force import ForceGains, ForcePhase, ForceStage, TorqueArm
+from dezniro.control.sequence import ArmSequence, Timeline
 from dezniro.paths import SCENARIOS_DIR
 from dezniro.robots.denir import DenirConfig, arm_qpos, joint_dof_indices, joint_qpos_indices
 from dezniro.runner import run_task
@@ -40,8 +40,8 @@ def torque_world():
 
 def force_arm(model, data, force=(3.0, -7.0, 11.0), gains=ForceGains(), compensate=False):
     idx = joint_qpos_indices(model, "left")
-    arm = TorqueArm("left", Timeline(), data.qpos[idx].copy(), 0.0, (ForcePhase(force_n=force),), 1, gains,
-                    compensate)
+    servo = ArmSequence("left", Timeline(), data.qpos[idx].copy())
+    arm = TorqueArm("left", servo.reference, ForceStage(0.0, (ForcePhase(force_n=force),), 1, gains, compensate, 0.0))
     arm.reset(model, data)
     return arm
 
@@ -175,7 +175,7 @@ def test_the_throw_from_the_physics(wall_run):
     points = arrays["contact_pos/thrown_wall"][arrays["contact_tick/thrown_wall"] == first]
     assert np.all(np.abs(points[:, 1] - (-0.3 + 0.025)) < 0.01), "on the face towards the launch point"
     # the replayed phase count is the controller's own
-    arm = setup.controller.controllers["left_arm"]
+    arm = setup.controllers["left_arm"]
     assert arm.released and m["phases_run"] == arm.k + 1
 
 
@@ -290,9 +290,10 @@ def test_the_labs_omega_damping_is_unstable_at_500_hz_and_ours_is_not():
     setup = TorqueTask().build(sc)
     ep = setup.episode
     ep.reset(0)
-    setup.controller.reset(ep.model, ep.data)
-    ep.run_ticks(setup.controller, int(7.0 / 0.002))  # mid-stroke
-    assert setup.controller.controllers["left_arm"].stage == "force"
+    controller = setup.controller()
+    controller.reset(ep.model, ep.data)
+    ep.run_ticks(controller, int(7.0 / 0.002))  # mid-stroke
+    assert setup.controllers["left_arm"].stage == "force"
     assert damping_eigenvalue(ep.model, ep.data, 120.0) > 2.0 > 1.0 > damping_eigenvalue(ep.model, ep.data, 30.0)
     lab = run_task(TorqueTask(), load("table-wipe-lab-damping"), HEADLESS).metrics
     assert lab["saturated_fraction"] > 0.2 and lab["sponge_tilt_max_deg"] > 20.0

@@ -77,11 +77,12 @@ def test_controllers_only_read_the_state(name):
     setup = VelocityTask().build(sc)
     ep = setup.episode
     ep.reset()
-    setup.controller.reset(ep.model, ep.data)
-    ep.run_ticks(setup.controller, 250)  # past the sphere's appearance and the command stop
+    controller = setup.controller()
+    controller.reset(ep.model, ep.data)
+    ep.run_ticks(controller, 250)  # past the sphere's appearance and the command stop
     before = mujoco.MjData(ep.model)
     mujoco.mj_copyData(before, ep.model, ep.data)
-    setup.controller(ep.data)
+    controller(ep.data)
     for field in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "mocap_pos", "xpos", "site_xpos", "qfrc_bias"):
         assert np.array_equal(getattr(before, field), getattr(ep.data, field)), field
 

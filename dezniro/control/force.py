@@ -20,13 +20,14 @@ The gripper is driven by ``TorqueGripper``, which reads the arm's release flag.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, GripperSequence, Timeline
+from dezniro.control.sequence import FINGER_OPEN_M, GripperSequence, Timeline
 from dezniro.kinematics.twist import rotation_vector
 from dezniro.robots.actuators import POSITION_KP, POSITION_KV
 from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
@@ -82,17 +83,19 @@ class ForceStage:
 
 
 class TorqueArm:
-    """One arm through its torque motors: servo along ``timeline`` until ``force_s``, the force phases, hold."""
+    """One arm through its torque motors: servo along ``reference`` (the step timeline's joint reference, a
+    function of time: ``ArmSequence.reference``) until the force stage starts, its phases, hold.
 
-    def __init__(self, side: str, timeline: Timeline, q_start: Vec, force_s: float,
-                 phases: tuple[ForcePhase, ...], cycles: int, gains: ForceGains, compensate: bool,
-                 follow_s: float = 0.0) -> None:
-        self.side, self.force_s, self.phases, self.cycles = side, force_s, phases, cycles
-        self.follow_s = follow_s
-        self.gains, self.compensate = gains, compensate
-        self.servo_ref = ArmSequence(side, timeline, q_start)  # its joint reference only (no servos here)
+    ``joint_torque`` is the lab's τ = Jᵀ [F; M]: a subclass may give its own (the torque exercise does)."""
+
+    def __init__(self, side: str, reference: Callable[[float], tuple[Vec, Vec, Vec]], stage: ForceStage) -> None:
+        self.side, self.reference = side, reference
+        self.force_s, self.phases, self.cycles = stage.start_s, stage.phases, stage.cycles
+        self.follow_s = stage.follow_s
+        self.gains, self.compensate = stage.gains, stage.compensate
         self.kp = np.array([POSITION_KP[j] for j in ARM_JOINTS])
         self.kd = np.array([POSITION_KV[j] for j in ARM_JOINTS])
+        self.released = False  # read by the gripper, which may run while another controller drives the arm
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self.model = model
@@ -156,7 +159,7 @@ class TorqueArm:
     def __call__(self, data: mujoco.MjData) -> Vec:
         if self.stage == "servo":
             if data.time + 1e-9 < self.force_s:
-                q, qd, qdd = self.servo_ref.reference(data.time)
+                q, qd, qdd = self.reference(data.time)
                 return self._clip(self._servo(data, q, qd, qdd))
             self.stage = "force"
             mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
@@ -202,7 +205,17 @@ class TorqueArm:
         fx, fy, fz = self._forces[self.k % len(self.phases)] if push else (0.0, 0.0, 0.0)
         self._wrench[:] = (kx * (ax - px) - dx * vx + fx, ky * (ay - py) - dy * vy + fy, kz * (az - pz) - dz * vz + fz,
                            kax * rx - dax * wx, kay * ry - day * wy, kaz * rz - daz * wz)
-        return j.T @ self._wrench + self._bias(data) - self.gains.joint_kd * qd
+        return self.joint_torque(j, self._wrench) + self._bias(data) - self.gains.joint_kd * qd
+
+    def joint_torque(self, jacobian: Vec, wrench: Vec) -> Vec:
+        """The joint torques for the hand's wrench (``joint_torque``, the module's function)."""
+        return joint_torque(jacobian, wrench)
+
+
+def joint_torque(jacobian: Vec, wrench: Vec) -> Vec:
+    """The joint torques that make the hand exert ``wrench`` ([F; M], 6) through the hand's 6xN Jacobian
+    (linear rows, then angular): the lab's τ = Jᵀ [F; M]."""
+    return jacobian.T @ wrench
 
 
 def contiguous(indices: list[int]) -> slice | NDArray[np.intp]:

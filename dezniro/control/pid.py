@@ -7,6 +7,7 @@ arithmetic (measured: a numpy PID on 3-element arrays costs more than one ``mj_s
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 from dataclasses import dataclass
 
 # The largest gains a scenario may set. The lab's strongest joint motor gives 1000 N·m, so a gain of 1e6
@@ -14,6 +15,13 @@ from dataclasses import dataclass
 MAX_KP = 1e6  # N·m/rad
 MAX_KI = 1e6  # N·m/(rad·s)
 MAX_KD = 1e6  # N·m·s/rad
+
+
+def pid_torque(kp: Any, ki: Any, kd: Any, error: Any, integral: Any, error_rate: Any) -> Any:
+    """The lab's PID law per joint, τ = Kp e + Ki ∫e dt + Kd ė (numbers or numpy arrays, element by element).
+    ``JointPid`` is the same law on plain floats, with anti-windup and the motors' saturation (a test checks
+    the two agree); this is the form the exercise (``examples/model``) asks for."""
+    return kp * error + ki * integral + kd * error_rate
 
 
 @dataclass(frozen=True)

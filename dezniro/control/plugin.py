@@ -13,12 +13,15 @@ never writes it. The run is measured and judged exactly as with the task's own c
 
 What ``task`` hands you is what the lab hands the student for that group: the group's actuators (name, kind,
 control range), the joints they drive (in actuator order), the control period, and the task's reference as a
-function of time, ``task.reference(t)``:
+function of time, ``task.reference(t)``; ``task.settings`` is the file's section for the task's own controller
+(the arm's ``[controller]`` gains, the velocity task's ``[controller]``: damping, the twist's Δt, ...), so a
+controller of yours can use the file's numbers and a sweep's rows; ``task.posture`` the velocity task's
+posture target (joint angles [rad]) when its file asks for the posture task:
 
 - a joint-space task (the 3-link arm; a sequence's arm): ``JointReference(q, qd, qdd)`` [rad, rad/s, rad/s²];
 - a velocity task's arm: ``HandPose(position, quaternion)``, the hand (TCP site) pose to track [m; w x y z];
-- a torque task's arm: the servo stage's ``JointReference``, and ``task.force`` the force stage (its start
-  time and phases: each phase's force, reference point and stop);
+- a torque task's arm: the servo stage's ``JointReference``, and ``task.settings`` the force stage (a
+  ``ForceStage``: its start time and phases, each phase's force, reference point and stop, and the gains);
 - a gripper: ``GripperReference(opening_m)``, the finger target of the step timeline;
 - the base: ``PathReference(path_m)``, the planned path's waypoints in the plane [m].
 
@@ -84,10 +87,13 @@ class PathReference(NamedTuple):
 @dataclass(frozen=True)
 class Handout:
     """What a task gives a group's controller besides the model: its reference as a function of time [s],
-    and for a torque task's arm the force stage (a ``dezniro.control.force.ForceStage``)."""
+    the file's settings of the task's own controller of that group (a typed section: the arm's
+    ``ControllerConfig``, the velocity task's ``VelocityControllerConfig``, a torque task's ``ForceStage``),
+    and the posture target [rad] of a velocity task's posture term."""
 
     reference: Callable[[float], Any]
-    force: Any = None
+    settings: Any = None
+    posture: Vec | None = None
 
 
 @dataclass(frozen=True)
@@ -103,15 +109,16 @@ class Actuator:
 @dataclass(frozen=True)
 class GroupTask:
     """What ``reset`` receives: the group's name, its actuators (in command order), the joints they drive (in
-    the same order), the control period ``dt`` [s], the reference ``reference(t)`` and, for a torque task's
-    arm, ``force`` (the force stage)."""
+    the same order), the control period ``dt`` [s], the reference ``reference(t)``, the file's ``settings``
+    of the task's own controller, and a velocity task's ``posture`` target (see ``Handout``)."""
 
     group: str
     actuators: tuple[Actuator, ...]
     joints: tuple[str, ...]
     dt: float
     reference: Callable[[float], Any]
-    force: Any = None
+    settings: Any = None
+    posture: Vec | None = None
 
 
 class UserController(Protocol):
@@ -215,6 +222,10 @@ class ControllerRaised(ControllerFailed):
 
     def __init__(self, group: str, time_s: float, origin: Origin, err: BaseException) -> None:
         self.group, self.time_s, self.origin = group, time_s, origin
+        if isinstance(err, NotImplementedError):  # an exercise's stub: one line says what to fill in
+            self.traceback: str | None = None
+            super().__init__(f"the {group} controller ({origin.cls}) is not filled in yet: {err}")
+            return
         self.traceback = user_traceback(err)
         super().__init__(f"the {group} controller ({origin.cls}) raised at t = {time_s:.3f} s: "
                          f"{type(err).__name__}: {err}")
@@ -238,20 +249,21 @@ class Plugged:
         joints = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.actuator_trnid[a][0])) or ""
                        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT else "" for a in ids)
         handout = self.handout or Handout(reference=_no_reference(self.group))
-        return GroupTask(self.group, actuators, joints, self.dt, handout.reference, handout.force)
+        return GroupTask(self.group, actuators, joints, self.dt, handout.reference, handout.settings,
+                         handout.posture)
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self.n = len(self.actuator_names)
         self.tick = 0
         try:
             self.user.reset(model, data, self.task(model))
-        except Exception as err:  # noqa: BLE001 - the user's code: reported with the user's frames
+        except Exception as err:  # the user's code: reported with the user's frames
             raise ControllerRaised(self.group, float(data.time), self.origin, err) from err
 
     def __call__(self, data: mujoco.MjData) -> Vec:
         try:
             command = self.user(data)
-        except Exception as err:  # noqa: BLE001 - the user's code: reported with the user's frames
+        except Exception as err:  # the user's code: reported with the user's frames
             raise ControllerRaised(self.group, float(data.time), self.origin, err) from err
         self.tick += 1
         try:

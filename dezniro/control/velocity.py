@@ -97,7 +97,12 @@ class Posture:
         pass
 
     def __call__(self, arm: ArmState, data: mujoco.MjData, q: Vec) -> Vec:
-        return self.gain * (self.q_des - q) / self.dt
+        return posture_velocity(q, self.q_des, self.gain, self.dt)
+
+
+def posture_velocity(q: Vec, q_des: Vec, gain: float, dt_s: float) -> Vec:
+    """The lab's posture task (G i): the joint velocity q̇₂ = gain (q_des − q) / Δt towards ``q_des``."""
+    return gain * (q_des - q) / dt_s
 
 
 class ElbowAway:

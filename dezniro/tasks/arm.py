@@ -308,7 +308,7 @@ class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name
         theirs = baselines[0].params.controller if baselines else None
         state = ArmState(q_ref, qd_ref, np.abs(model.actuator_ctrlrange).min(axis=1),
                          theirs.kp + theirs.kd if theirs is not None else ())
-        handout = Handout(reference=sampled(q_ref, qd_ref, qdd_ref, p.control_dt_s))
+        handout = Handout(reference=sampled(q_ref, qd_ref, qdd_ref, p.control_dt_s), settings=p.controller)
         return Built(spec, episode, {"arm": controller}, logger, state, markers, baselines, {"arm": handout})
 
     def measure(self, params: ArmTargetsParams, state: ArmState, log: Arrays,

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from dezniro import plots
 from dezniro.control.force import ForceGains, ForcePhase, ForceStage, TorqueArm, TorqueGripper
 from dezniro.control.plugin import GripperReference, Handout, JointReference
-from dezniro.control.sequence import FINGER_OPEN_M, StepConfig, plan_sequence
+from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics.record import MetricsRecord, family
@@ -295,14 +295,13 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         robot = ik_model()
         timelines, t_end, _ = plan_sequence(robot, arm_qpos(robot, robot.qpos0), p.steps)
         force_s = t_end + p.force_delay_s
-        arm = TorqueArm(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy(), force_s,
-                        p.force.phases, p.force.cycles, p.force.gains, p.force.compensate, p.force.follow_s)
-        fingers = TorqueGripper(timelines[side], arm)
-        controllers: dict[str, Controller] = {f"{side}_arm": arm, f"{side}_gripper": fingers}
         stage = ForceStage(force_s, p.force.phases, p.force.cycles, p.force.gains, p.force.compensate,
                            p.force.follow_s)
-        handouts = {f"{side}_arm": Handout(reference=lambda t: JointReference(*arm.servo_ref.reference(t)),
-                                           force=stage),
+        servo = ArmSequence(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy())
+        arm = TorqueArm(side, servo.reference, stage)
+        fingers = TorqueGripper(timelines[side], arm)
+        controllers: dict[str, Controller] = {f"{side}_arm": arm, f"{side}_gripper": fingers}
+        handouts = {f"{side}_arm": Handout(reference=lambda t: JointReference(*arm.reference(t)), settings=stage),
                     f"{side}_gripper": Handout(reference=lambda t: GripperReference(fingers.sequence.target(t)))}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
         both_arms = watch["arm_table"][0]

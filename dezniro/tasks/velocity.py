@@ -309,7 +309,7 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
         fingers = GripperSequence(gripper)
         controllers: dict[str, Controller] = {f"{side}_arm": CommandStream(stream, watchdog_s),
                                               f"{side}_gripper": fingers}
-        handouts = {f"{side}_arm": Handout(reference=lambda t: HandPose(*path.at(t)[:2])),
+        handouts = {f"{side}_arm": Handout(reference=lambda t: HandPose(*path.at(t)[:2]), settings=c, posture=q_des),
                     f"{side}_gripper": Handout(reference=lambda t: GripperReference(fingers.target(t)))}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
         both_arms = watch["arm_table"][0]
