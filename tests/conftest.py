@@ -80,7 +80,7 @@ SLOW_BECAUSE = {
     "opens a browser or a display": re.compile(r"\bchromium\b|\bbrowser\.|\bXvfb\b|\bxvfb\b|\bscreenshot\b"),
     "runs a whole scenario": re.compile(
         r"\bexecute\(|\brun_twice\b|\bplay_scripted\(|\bsimulate\(|\brun_task\(|\brun_row\(|\bevaluate\("
-        r"|\bfingerprint"),
+        r"|\bfingerprint|\bdezniro\.run\("),
     "runs a sweep or a tune": re.compile(r"\brun_sweep\(|\brun_tuning\(|\bsweep_main\(|\btune_main\("),
 }
 

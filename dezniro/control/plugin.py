@@ -218,17 +218,25 @@ def user_traceback(err: BaseException) -> str:
 
 
 class ControllerRaised(ControllerFailed):
-    """A user's controller raised: the group, the simulated time [s], and the traceback of the user's frames."""
+    """A user's controller raised: the group, the simulated time [s], where the controller came from, and the
+    traceback of the user's frames (None for an exercise's stub, whose NotImplementedError says what to fill
+    in). Built with ``of``; its arguments are all it holds, so it pickles back from a sweep's worker."""
 
-    def __init__(self, group: str, time_s: float, origin: Origin, err: BaseException) -> None:
-        self.group, self.time_s, self.origin = group, time_s, origin
+    def __init__(self, message: str, group: str, time_s: float, origin: Origin, traceback: str | None) -> None:
+        super().__init__(message, group, time_s, origin, traceback)
+        self.message, self.group, self.time_s, self.origin, self.traceback = message, group, time_s, origin, traceback
+
+    def __str__(self) -> str:
+        return self.message
+
+    @classmethod
+    def of(cls, group: str, time_s: float, origin: Origin, err: BaseException) -> ControllerRaised:
+        """The error for ``err``, raised by the ``group`` controller at ``time_s``."""
         if isinstance(err, NotImplementedError):  # an exercise's stub: one line says what to fill in
-            self.traceback: str | None = None
-            super().__init__(f"the {group} controller ({origin.cls}) is not filled in yet: {err}")
-            return
-        self.traceback = user_traceback(err)
-        super().__init__(f"the {group} controller ({origin.cls}) raised at t = {time_s:.3f} s: "
-                         f"{type(err).__name__}: {err}")
+            return cls(f"the {group} controller ({origin.cls}) is not filled in yet: {err}", group, time_s, origin,
+                       None)
+        return cls(f"the {group} controller ({origin.cls}) raised at t = {time_s:.3f} s: {type(err).__name__}: "
+                   f"{err}", group, time_s, origin, user_traceback(err))
 
 
 class Plugged:
@@ -258,13 +266,13 @@ class Plugged:
         try:
             self.user.reset(model, data, self.task(model))
         except Exception as err:  # the user's code: reported with the user's frames
-            raise ControllerRaised(self.group, float(data.time), self.origin, err) from err
+            raise ControllerRaised.of(self.group, float(data.time), self.origin, err) from err
 
     def __call__(self, data: mujoco.MjData) -> Vec:
         try:
             command = self.user(data)
         except Exception as err:  # the user's code: reported with the user's frames
-            raise ControllerRaised(self.group, float(data.time), self.origin, err) from err
+            raise ControllerRaised.of(self.group, float(data.time), self.origin, err) from err
         self.tick += 1
         try:
             out = np.asarray(command, dtype=np.float64)
