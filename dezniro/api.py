@@ -1,15 +1,15 @@
-"""The Python API, for notebooks and scripts: ``dezniro.load`` and ``dezniro.run``.
+"""The Python API, for notebooks and scripts: ``dezniro.load`` and ``dezniro.run``::
 
-    import dezniro
-
-    result = dezniro.run("arm-pid")                      # headless, nothing written
-    result.success, result.metrics.max_target_error_m    # the verdict and the typed metrics
-    result = dezniro.run("velocity-circle", controllers={"left_arm": MyTwist()}, out="runs/mine")
+    >>> import dezniro
+    >>> result = dezniro.run("arm-pid")                      # headless, nothing written
+    >>> result.success, result.metrics.max_target_error_m    # the verdict and the typed metrics
+    >>> result = dezniro.run("velocity-circle", controllers={"left_arm": MyTwist()}, out="runs/mine")
 
 The same validation and errors as the command line, as exceptions instead of exit codes: an ``InputError``
-(``dezniro.errors``) for bad input (exit 2 there), a ``RunFailure`` for a run that failed (exit 1: the physics
-diverged, a controller raised or returned a bad command; a controller of yours that raised is a
-``ControllerRaised`` whose ``traceback`` holds your frames and whose cause is your exception).
+(``dezniro.errors``) for bad input (exit 2 there), a ``RunFailure`` for a headless run that failed (exit 1: the
+physics diverged, a controller raised or returned a bad command; a controller of yours that raised is a
+``ControllerRaised`` whose ``traceback`` holds your frames and whose cause is your exception). With ``out``,
+such a run is recorded in its folder, as the command line records it, and returned with ``success`` false.
 """
 
 from __future__ import annotations

@@ -80,8 +80,6 @@ def _modules():
 # only fails when its module is imported first; each module imported first is one order.
 IMPORT_ORDERS = """
 import importlib, json, sys, traceback
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
 for order in json.loads(sys.argv[1]):
     for name in [m for m in sys.modules if m == "dezniro" or m.startswith("dezniro.")]:
         del sys.modules[name]
@@ -129,10 +127,11 @@ def test_no_function_local_imports_of_the_package():
     """Function-local imports are kept for optional dependencies only: none of dezniro's own modules (except in
     the commands: the console scripts' entry points import their command inside the Ctrl-C guard, and the CLI
     imports the package after argparse, so --help stays instant and a MuJoCo that cannot load is one line, not
-    a traceback)."""
+    a traceback; and ``dezniro.run``, which the package loads on first use so that ``import dezniro`` stays
+    light)."""
     offenders = []
     for path in (REPO_ROOT / "dezniro").rglob("*.py"):
-        if path.name in ("cli.py", "commands.py"):
+        if path.name in ("cli.py", "commands.py") or path.relative_to(REPO_ROOT).as_posix() == "dezniro/__init__.py":
             continue
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if line.startswith((" ", "\t")) and line.strip().startswith(("from dezniro", "import dezniro")):
