@@ -348,3 +348,14 @@ def test_the_api_from_a_fresh_interpreter_in_another_folder_writes_nothing(tmp_p
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["True", "None", "0.042", "Scenario"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_readmes_api_example_runs_as_written(capsys):
+    """The README's Python API example, executed as it stands: what it prints is what it says."""
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    section = readme.split("## The Python API", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "README.md", "exec"), {"__name__": "readme_example"})
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "True None" and lines[1] == "0.042 m" and lines[2].startswith("(6001, 3)")
+    assert lines[3].startswith("True worst held error")
