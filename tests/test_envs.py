@@ -1,15 +1,18 @@
 """Every simulated scenario as a dm_env environment (dm_control's rl.control.Environment over our episode)."""
 
+import unittest
 from pathlib import Path
 
 import dm_env
+import dm_env.test_utils
 import mujoco
 import numpy as np
 import pytest
 
 from dezniro import envs, runner
 from dezniro.scenario import scenario_files
-from dezniro.tasks import load
+from dezniro.tasks import TASKS, load
+from dezniro.tasks.base import HEADLESS
 
 SIMULATED = [n for n in sorted(scenario_files()) if envs.episode_scenario(load(n)) is not None]
 
@@ -71,3 +74,90 @@ def test_the_environment_resets_to_the_same_start():
     for _ in range(100):
         env.step(np.zeros(3))
     np.testing.assert_array_equal(env.reset().observation["arm/qpos"], first)
+
+
+# --- the clients users use: dm_env's own conformance mixin, Gymnasium's check_env ------------------------------
+
+ONE_OF_EACH_KIND = {"arm-targets": "arm-pid", "arm-gain-sweep": "arm-gain-sweep", "drive": "drive-prm",
+                    "manipulate": "brick-pass", "velocity": "velocity-circle", "torque": "table-wipe",
+                    "example-hold": "example-hold"}
+
+
+def test_one_of_each_kind_covers_every_task_that_simulates():
+    assert {load(n).common.task for n in SIMULATED} == set(ONE_OF_EACH_KIND)
+    assert all(load(n).common.task == kind for kind, n in ONE_OF_EACH_KIND.items())
+
+
+@pytest.mark.parametrize("name", sorted(ONE_OF_EACH_KIND.values()))
+def test_the_specs_are_there_before_the_first_reset_and_unchanged_by_it(name):
+    """dm_env's contract (and shimmy's, which reads them in its constructor): every spec from construction."""
+    env = envs.load(name)
+    before = (env.observation_spec(), env.action_spec(), env.reward_spec(), env.discount_spec())
+    ts = env.reset()
+    assert (env.observation_spec(), env.action_spec(), env.reward_spec(), env.discount_spec()) == before
+    for key, spec in before[0].items():
+        spec.validate(ts.observation[key])
+
+
+def _mixin_case(name: str) -> type:
+    class Conformance(dm_env.test_utils.EnvironmentTestMixin, unittest.TestCase):
+        def make_object_under_test(self):
+            return envs.load(name)
+
+    Conformance.__name__ = Conformance.__qualname__ = f"TestDmEnvConformance_{name.replace('-', '_')}"
+    return Conformance
+
+
+for _name in sorted(ONE_OF_EACH_KIND.values()):  # dm_env's own tests (reset, step, specs), one class a kind
+    globals()[f"TestDmEnvConformance_{_name.replace('-', '_')}"] = _mixin_case(_name)
+
+
+GYM = sorted(n for n in ONE_OF_EACH_KIND.values() if n != "arm-gain-sweep")  # a sweep's episode is dm_env's
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+@pytest.mark.parametrize("name", GYM)
+def test_gymnasium_make_and_check_env_on_every_task_kind(name, normalize):
+    """Gymnasium's own checker passes; a random rollout stays in the observation space; normalised actions
+    map [-1, 1] onto the actuators' control ranges."""
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(f"dezniro/{name}-v0", normalize_actions=normalize)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    for _ in range(10):
+        obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs) and reward == 0.0 and not (terminated or truncated)
+    space = env.action_space
+    if normalize:
+        assert (space.low == -1.0).all() and (space.high == 1.0).all()
+        env.step(np.ones(space.shape))
+        ctrl = env.unwrapped.dm.physics.data.ctrl
+        np.testing.assert_allclose(ctrl, env.unwrapped.dm.physics.model.actuator_ctrlrange[:, 1])
+    else:
+        np.testing.assert_array_equal(space.high, env.unwrapped.dm.physics.model.actuator_ctrlrange[:, 1])
+    env.close()
+
+
+def test_gymnasium_episode_ends_at_the_time_limit_with_the_scenarios_reward():
+    """The scenario's own controller through the Gymnasium environment: truncated at duration_s (a time
+    limit, not a terminal state), reward 1.0 on the last step exactly when run-scenario succeeds, the metrics
+    in info; reset(seed) starts the same state each time."""
+    import gymnasium
+
+    env = gymnasium.make("dezniro/Scenario-v0", scenario="example-hold")
+    first, _ = env.reset(seed=5)
+    again, _ = env.reset(seed=5)
+    assert all(np.array_equal(first[k], again[k]) for k in first)
+    dm = env.unwrapped.dm
+    controller = dm.task.built.controller()
+    controller.reset(dm.physics.model.ptr, dm.task.episode.data)
+    steps, done = 0, False
+    while not done:
+        _, reward, terminated, truncated, info = env.step(np.asarray(controller(dm.task.episode.data)))
+        steps, done = steps + 1, terminated or truncated
+    assert truncated and not terminated and steps == dm.task.built.episode.n_ticks
+    ours = runner.run_task(TASKS["example-hold"], load("example-hold"), HEADLESS).metrics
+    assert reward == 1.0 and info["metrics"] == ours, "the same measurement as run-scenario's, which succeeds"

@@ -84,6 +84,12 @@ class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no ty
         self._dadr = {g: np.array([model.jnt_dofadr[model.actuator_trnid[a][0]] for a in ids], dtype=np.intp)
                       for g, ids in self._act_ids.items()}
         self._sites = [(name, model.site(name).id) for name in built.logger.site_names]
+        # The observations' names and shapes follow from the model: the specs exist before the first reset
+        shapes = [(f"{g}/qpos", (len(ids),)) for g, ids in self._act_ids.items()]
+        shapes += [(f"{g}/qvel", (len(ids),)) for g, ids in self._act_ids.items()]
+        shapes += [(f"site/{name}", (3,)) for name, _ in self._sites]
+        self._observation_spec = collections.OrderedDict(
+            (key, specs.Array(shape, np.float64, name=key)) for key, shape in shapes)
         names = [""] * model.nu
         for g, ids in self._act_ids.items():
             for a in ids:
@@ -130,8 +136,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no ty
         return 1.0 if self.episode.done else None
 
     def observation_spec(self, physics: Physics) -> collections.OrderedDict[str, specs.Array]:
-        return collections.OrderedDict(
-            (k, specs.Array(v.shape, v.dtype, name=k)) for k, v in self.get_observation(physics).items())
+        return self._observation_spec
 
 
 def episode_scenario(scenario: Scenario[Any]) -> tuple[SimulatedTask[Any, Any, Any], Scenario[Any]] | None:
