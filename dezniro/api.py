@@ -89,7 +89,7 @@ def run(scenario: str | Path | Scenario[Any], overrides: Sequence[str] = (),
     sc = tasks.load(source, changes)
     if out is None:
         result = runner.run_task(tasks.task_of(sc), sc, HEADLESS, runner.prepare(sc, instances))
-        success, reason = runner.judge(sc, result.metrics)
+        success, reason = runner.judge(sc, result.metrics, result.contradiction)
         if reason is not None and result.hint:
             reason = f"{reason} ({result.hint})"
         return Result(success, result.record, reason, None, result.arrays, dict(result.metrics), result.summary)

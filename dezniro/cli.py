@@ -323,4 +323,6 @@ def replay_main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from dezniro.commands import finished
+
+    sys.exit(finished(main()))

@@ -9,27 +9,28 @@ before this module is Python's own start-up and ``dezniro/__init__.py``, which i
 
 from __future__ import annotations
 
-import signal
 import sys
 from collections.abc import Callable
-from typing import Any
 
-
-def _terminated(signum: int, frame: Any) -> None:
-    """SIGTERM is handled as Ctrl-C: the run stops, its folder says so, nothing is half-written."""
-    raise KeyboardInterrupt
+from dezniro import interrupts  # the standard library only, like this module
 
 
 def guarded(prog: str, entry: Callable[[], int]) -> int:
-    """Run ``entry`` with SIGTERM handled as Ctrl-C, and a Ctrl-C that escapes it (only one during start-up
+    """Run ``entry`` with Ctrl-C and SIGTERM handled by ``dezniro.interrupts`` (SIGTERM as Ctrl-C: the run
+    stops, its folder says so, nothing is half-written), and a Ctrl-C that escapes it (only one during start-up
     can) reported in one line, exit 130."""
-    if signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
-        signal.signal(signal.SIGTERM, _terminated)
     try:
-        return entry()
+        with interrupts.handled():
+            return entry()
     except KeyboardInterrupt:
         print(f"{prog}: interrupted before it started; nothing was written", file=sys.stderr)
         return 130
+
+
+def finished(code: int) -> int:
+    """The exit code of a console script whose command has returned; late signals are ignored from here."""
+    interrupts.ignore_from_now()
+    return code
 
 
 def run_scenario() -> int:
@@ -37,7 +38,7 @@ def run_scenario() -> int:
     def entry() -> int:
         from dezniro.cli import main
         return main()
-    return guarded("run-scenario", entry)
+    return finished(guarded("run-scenario", entry))
 
 
 def replay() -> int:
@@ -45,7 +46,7 @@ def replay() -> int:
     def entry() -> int:
         from dezniro.cli import replay_main
         return replay_main()
-    return guarded("replay", entry)
+    return finished(guarded("replay", entry))
 
 
 def run_sweep() -> int:
@@ -53,7 +54,7 @@ def run_sweep() -> int:
     def entry() -> int:
         from dezniro.campaign.cli import sweep_main
         return sweep_main()
-    return guarded("run-sweep", entry)
+    return finished(guarded("run-sweep", entry))
 
 
 def run_tune() -> int:
@@ -61,4 +62,4 @@ def run_tune() -> int:
     def entry() -> int:
         from dezniro.campaign.cli import tune_main
         return tune_main()
-    return guarded("run-tune", entry)
+    return finished(guarded("run-tune", entry))

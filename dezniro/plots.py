@@ -3,11 +3,35 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+
+def _writable_matplotlib_home() -> None:
+    """matplotlib prints two warnings when it cannot make its config or cache folder (a read-only ``$HOME``),
+    which would surround a command's one-line error: give it a private folder first, as it would itself."""
+    if "MPLCONFIGDIR" in os.environ:
+        return
+    home = Path(os.environ.get("HOME") or tempfile.gettempdir())
+    for base, fallback in (("XDG_CONFIG_HOME", ".config"), ("XDG_CACHE_HOME", ".cache")):
+        folder = Path(os.environ.get(base) or home / fallback) / "matplotlib"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            usable = os.access(folder, os.W_OK)
+        except OSError:
+            usable = False
+        if not usable:
+            private = Path(tempfile.gettempdir()) / f"dezniro-matplotlib-{os.getuid()}"
+            private.mkdir(mode=0o700, exist_ok=True)
+            os.environ["MPLCONFIGDIR"] = str(private)
+            return
+
+
+_writable_matplotlib_home()
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")  # headless; must precede pyplot
 import matplotlib.pyplot as plt  # noqa: E402

@@ -10,10 +10,9 @@ import math
 import os
 import platform
 import shutil
-import signal
-import threading
+import subprocess
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -23,7 +22,7 @@ import imageio_ffmpeg
 import mujoco
 import numpy as np
 
-from dezniro import __version__
+from dezniro import __version__, interrupts
 from dezniro.control.plugin import ControllerRaised, Origin, controllers_record
 from dezniro.errors import (
     EXIT_BAD_INPUT,
@@ -98,6 +97,7 @@ class TaskResult:
     summary: str | None = None
     sim_time_s: float = 0.0
     record: MetricsRecord | None = None  # the task's typed metrics (None for an unreachable pose)
+    contradiction: str | None = None  # what the run contradicts of the file's declarations (fails the run)
 
 
 @dataclass(frozen=True)
@@ -174,31 +174,39 @@ def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear:
         return OutDir(create_unique(default_out_dir(name)))
     if out_dir.exists() and not out_dir.is_dir():
         raise OutputError(f"output path {out_dir} exists and is not a folder")
+    lock_path = out_dir / LOCK_FILE
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        lock = open(out_dir / LOCK_FILE, "w")  # noqa: SIM115 - held for the run, closed by release()
+        ours = not lock_path.exists()  # a lock file made here goes again if the folder is refused
+        lock = open(lock_path, "a")  # noqa: SIM115 - held for the run, closed by release()
     except OSError as err:
         raise OutputError(f"cannot create output folder {out_dir}: {err}") from err
     try:
         fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as err:
-        lock.close()
+        lock.close()  # another run's lock: left as it is
         raise OutputError(f"output folder {out_dir} is in use by another run") from err
+
+    def refuse(message: str) -> OutputError:
+        if ours:
+            lock_path.unlink(missing_ok=True)  # while still locked: no other run can have taken it meanwhile
+        lock.close()
+        return OutputError(message)
+
     others = [p for p in out_dir.iterdir() if p.name != LOCK_FILE]
     if others and not force:
-        lock.close()
-        raise OutputError(f"output folder {out_dir} already exists and is not empty; pass --force to overwrite it")
+        raise refuse(f"output folder {out_dir} already exists and is not empty; pass --force to overwrite it")
     if others and clear:
         if not any((out_dir / marker).is_file() for marker in RUN_MARKERS):
-            lock.close()
-            raise OutputError(f"output folder {out_dir} holds files that are not a run's (no "
-                              f"{' or '.join(RUN_MARKERS)}); not clearing it: choose another --out")
+            raise refuse(f"output folder {out_dir} holds files that are not a run's (no "
+                         f"{' or '.join(RUN_MARKERS)}); not clearing it: choose another --out")
         try:
             for path in others:
                 shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
         except OSError as err:
             lock.close()
             raise OutputError(f"cannot clear the previous run from {out_dir}: {err}") from err
+    lock.truncate(0)  # opened for appending, so as not to empty another run's before the flock said whose it is
     lock.write(f"{os.getpid()}\n")
     lock.flush()
     return OutDir(out_dir, lock)
@@ -233,10 +241,7 @@ def preflight(scenario: Scenario[Any], video: bool,
         InputError: one line naming the file and the key.
     """
     if video:
-        try:
-            imageio_ffmpeg.get_ffmpeg_exe()
-        except RuntimeError as err:
-            raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
+        check_encoder()
     prepared = prepare(scenario, controllers)
     if video and prepared is not None and prepared.built is not None:
         camera = scenario.params.video.camera  # a sweep's video row looks through the sweep's camera
@@ -247,6 +252,28 @@ def preflight(scenario: Scenario[Any], video: bool,
     return prepared
 
 
+def check_encoder() -> None:
+    """The video encoder is there and runs, before anything does (``IMAGEIO_FFMPEG_EXE`` when set, else
+    imageio-ffmpeg's own binary).
+
+    Raises:
+        OutputError: one line saying which encoder and what to do.
+    """
+    try:
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError as err:
+        raise OutputError(f"cannot record the video: {first_line(err)}; pass --no-video") from None
+    try:  # ~20 ms; an encoder that does not start would otherwise fail only after the whole run
+        ran = subprocess.run([exe, "-version"], capture_output=True, timeout=30, check=False)
+        problem = None if ran.returncode == 0 else f"'{exe} -version' exits {ran.returncode}"
+    except (OSError, subprocess.SubprocessError) as err:
+        problem = f"{exe} does not run ({type(err).__name__}: {getattr(err, 'strerror', None) or err})"
+    if problem is not None:
+        source = "IMAGEIO_FFMPEG_EXE" if os.environ.get("IMAGEIO_FFMPEG_EXE") else "imageio-ffmpeg's ffmpeg"
+        raise OutputError(f"cannot record the video: the encoder ({source}): {problem}; pass --no-video, or "
+                          "point IMAGEIO_FFMPEG_EXE at ffmpeg")
+
+
 def compiled_model_bytes(spec: mujoco.MjSpec) -> bytes:
     """The compiled model as MuJoCo's binary MJB: every number exact, unlike the XML writer's rounding."""
     model = spec.compile()
@@ -255,11 +282,14 @@ def compiled_model_bytes(spec: mujoco.MjSpec) -> bytes:
     return buffer.tobytes()
 
 
-def judge(scenario: Scenario, metrics: Metrics) -> tuple[bool, str | None]:
-    """Check the scenario's success criteria; the reason lists every failed one."""
+def judge(scenario: Scenario, metrics: Metrics, contradiction: str | None = None) -> tuple[bool, str | None]:
+    """Check the scenario's success criteria; the reason lists every failed one, after what the run
+    contradicts of the file's declarations (which fails it whatever the criteria)."""
     if metrics.get("unreachable"):
         return False, "a step's pose is unreachable"
     failures = [f for c in scenario.common.success if (f := c.failure(metrics.get(c.metric))) is not None]
+    if contradiction is not None:
+        failures.insert(0, contradiction)
     return (not failures, "; ".join(failures) if failures else None)
 
 
@@ -312,7 +342,7 @@ def execute(
         raise
     wall_s = time.perf_counter() - start
     if result is not None:
-        success, reason = judge(scenario, result.metrics)
+        success, reason = judge(scenario, result.metrics, result.contradiction)
         if reason is not None and result.hint:
             reason = f"{reason} ({result.hint})"
         metrics = {**header, **result.metrics, "success": success}
@@ -327,7 +357,7 @@ def execute(
         exit_code = EXIT_SUCCESS if metrics["success"] else EXIT_TASK_FAILED
     # The results are written with Ctrl-C and SIGTERM held back, so they are complete whatever the moment;
     # one that came meanwhile is then recorded in metrics.json and the run exits 130.
-    with deferred_signals() as pending:
+    with interrupts.held() as pending:
         try:
             write_results(scenario, out_dir, metrics, result, wall_s, video, origins)
         except OSError as err:
@@ -395,7 +425,7 @@ def run_task(task: Task[Any, Any], scenario: Scenario[Any], ctx: RunContext,
     files = task.write_files(params, ctx.out_dir, outcome) if ctx.out_dir is not None else []
     return TaskResult(metrics=result.metrics.flat(), arrays={**outcome.log, **result.references}, spec=spec,
                       files=files, hint=result.hint, summary=task.summary(params, result.metrics),
-                      sim_time_s=sim_time_s, record=result.metrics)
+                      sim_time_s=sim_time_s, record=result.metrics, contradiction=result.contradiction)
 
 
 def run_rows(task: SimulatedTask[Any, Any, Any], rows: Sequence[Scenario[Any]], jobs: int) -> list[RowRun]:
@@ -438,7 +468,7 @@ def record_interrupted(scenario: Scenario, out_dir: Path) -> None:
     if (out_dir / "metrics.json").is_file():
         return
     task = task_of(scenario)
-    with deferred_signals(), contextlib.suppress(OSError):
+    with interrupts.held(), contextlib.suppress(OSError):
         write_json_atomic(out_dir / "metrics.json", {"scenario": scenario.name, "seed": scenario.seed,
                                                      "task": task.name, "success": False, "interrupted": True,
                                                      "reason": INTERRUPTED})
@@ -457,27 +487,6 @@ def write_results(scenario: Scenario, out_dir: Path, metrics: Metrics, result: T
     write_report(out_dir)
 
 
-@contextlib.contextmanager
-def deferred_signals() -> Iterator[Callable[[], bool]]:
-    """Inside the block, Ctrl-C (SIGINT) and SIGTERM are noted instead of acted on (in the main thread, where
-    Python runs signal handlers); yields a function that says whether one came. The handlers before are
-    restored on leaving: the caller records a noted signal itself."""
-    held = (signal.SIGINT, signal.SIGTERM)
-    if threading.current_thread() is not threading.main_thread():
-        yield lambda: False
-        return
-    came: list[int] = []
-    # A signal the process ignores (a background job's SIGINT) stays ignored.
-    previous = {s: signal.getsignal(s) for s in held}
-    for s, handler in previous.items():
-        if handler is not signal.SIG_IGN:
-            signal.signal(s, lambda signum, frame: came.append(signum))
-    try:
-        yield lambda: bool(came)
-    finally:
-        for s, handler in previous.items():
-            if handler is not None:
-                signal.signal(s, handler)
 
 
 def criteria_record(scenario: Scenario, metrics: Metrics) -> list[dict[str, Any]]:

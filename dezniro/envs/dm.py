@@ -75,6 +75,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no ty
         self.built = built
         self.seed = seed
         self.metrics: dict[str, Scalar] | None = None
+        self.contradiction: str | None = None  # what the run contradicts of the file's declarations
         self.episode = built.episode  # replaced at each reset by the episode over the Physics' data
         model = built.episode.model
         self._groups = built.episode.groups
@@ -100,7 +101,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no ty
         self._action_spec = specs.BoundedArray((model.nu,), np.float64, lo, hi, name="\t".join(names))
 
     def initialize_episode(self, physics: Physics) -> None:
-        self.metrics = None
+        self.metrics, self.contradiction = None, None
         episode = self.built.episode.on(physics.data.ptr)
         episode.reset(self.seed)
         physics.episode = self.episode = episode
@@ -118,7 +119,8 @@ class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no ty
             self.episode.finish()
             log = self.built.logger.arrays()
             baselines = run_baselines(self.task, self.built)
-            self.metrics = self.task.measure(self.scenario.params, self.built.state, log, baselines).metrics.flat()
+            measured = self.task.measure(self.scenario.params, self.built.state, log, baselines)
+            self.metrics, self.contradiction = measured.metrics.flat(), measured.contradiction
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         return self._action_spec
@@ -130,7 +132,7 @@ class EpisodeTask(control.Task):  # type: ignore[misc]  # dm_control ships no ty
         if self.metrics is None:
             return 0.0
         failures = [c.failure(self.metrics.get(c.metric)) for c in self.scenario.common.success]
-        return 1.0 if not any(failures) else 0.0
+        return 1.0 if not any(failures) and self.contradiction is None else 0.0
 
     def get_termination(self, physics: Physics) -> float | None:
         return 1.0 if self.episode.done else None

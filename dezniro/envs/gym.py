@@ -40,7 +40,7 @@ NAMESPACE = "dezniro"
 class DezniroEnv(gymnasium.Env[dict[str, Any], NDArray[np.float64]]):
     """A scenario's episode as a Gymnasium environment (see the module docstring)."""
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata = {"render_modes": []}  # noqa: RUF012 - Gymnasium declares it a plain attribute
 
     def __init__(self, scenario: str, overrides: Sequence[str] = (), normalize_actions: bool = False) -> None:
         self.dm = load(scenario, overrides)

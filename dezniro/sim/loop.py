@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro import interrupts
 from dezniro.sim.episode import HEALTH_CHECK_TICKS, Episode
 
 Command = Sequence[float] | NDArray[np.float64]
@@ -48,6 +49,7 @@ def run(
     controller.reset(episode.model, data)
     n = episode.n_ticks
     for chunk in range(0, n, HEALTH_CHECK_TICKS):
+        interrupts.check()  # a Ctrl-C or SIGTERM whose raise was dropped (inside a finaliser) stops it here
         episode.run_ticks(controller, min(HEALTH_CHECK_TICKS, n - chunk))
         if progress is not None:
             progress(chunk / n)

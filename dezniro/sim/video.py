@@ -94,6 +94,10 @@ def add_markers(scene: mujoco.MjvScene, markers: Sequence[Marker]) -> None:
         scene.ngeom += 1
 
 
+class Discarded(Exception):  # noqa: N818 - not an error: the signal to stop a video that is thrown away
+    """Thrown into the encoder to stop it when the video is thrown away."""
+
+
 class VideoRecorder:
     """Observer that renders a frame whenever simulated time passes the next frame time (its own fps)."""
 
@@ -117,7 +121,7 @@ class VideoRecorder:
             codec="libx264",
             quality=self.config.quality,
             macro_block_size=2,
-            ffmpeg_log_level="error",
+            ffmpeg_log_level="quiet",  # ffmpeg's own lines would reach the terminal around our one line
             # One x264 thread on its fastest preset: Mesa's software renderer already uses every core, and
             # an encoder competing with it costs render time (measured in `make bench`: the default preset
             # made a frame 1.2-1.35x a bare render, this 1.14-1.19x; the files are ~5x larger, ~60 kB/s).
@@ -151,11 +155,13 @@ class VideoRecorder:
         self._renderer.close()
 
     def abort(self) -> None:
-        """Stop the encoder and delete the partial file (after an error or Ctrl-C)."""
+        """Stop the encoder and delete the partial file (after an error or Ctrl-C). The writer is stopped by an
+        exception thrown into it, not closed: closing one that has no frame yet logs imageio's "No frames have
+        been written" on the terminal, for a file that is deleted anyway."""
         if self._writer is not None:
             try:
-                self._writer.close()
-            except Exception:  # noqa: BLE001 - the encoder may already be dead; the file goes either way
+                self._writer.throw(Discarded())
+            except Exception:  # noqa: BLE001, S110 - Discarded back, or the encoder already dead: the file goes
                 pass
             self._writer = None
         self._tmp.unlink(missing_ok=True)

@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro import interrupts
 from dezniro.control.groups import GroupedController
 from dezniro.control.plugin import Handout, Origin, Plugged, plug
 from dezniro.errors import ModelError, ScenarioError, SimulationDiverged, UnreachablePose
@@ -81,12 +82,13 @@ HEADLESS = RunContext(out_dir=None, video=False)
 @dataclass(frozen=True)
 class Measured(Generic[M]):
     """A measurement: the typed metrics, the reference arrays a plot needs (written into ``trajectory.npz``
-    beside the log, never into it), and what went wrong and what to change (appended to a failed run's
-    reason)."""
+    beside the log, never into it), what went wrong and what to change (appended to a failed run's reason),
+    and what the file declares that the run contradicts (the run then fails, whatever its criteria)."""
 
     metrics: M
     references: Arrays = field(default_factory=dict)
     hint: str | None = None
+    contradiction: str | None = None
 
 
 @dataclass(frozen=True)
@@ -285,7 +287,8 @@ def simulate(built: Built[Any], scenario: Scenario[Any], ctx: RunContext) -> Arr
         run(episode, built.controller(), scenario.seed, ctx.progress)
     except BaseException:
         if recorder is not None:
-            recorder.abort()
+            with interrupts.held():  # a second Ctrl-C must not leave the partial file behind
+                recorder.abort()
         raise
     finally:
         for obs in added:

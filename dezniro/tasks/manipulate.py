@@ -217,6 +217,10 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
         p = params
         motion = manipulation.measure(log, probes(p), state.target_xy_m, p.control_dt_s)
         qfrc = log["qfrc_actuator"]  # servo plus gravity compensation, from the actuator forces after each solve
+        contradiction = None
+        if motion.landings != p.goal.placements:  # the file's own declaration, which no criterion may forget
+            contradiction = (f"goal.placements = {p.goal.placements}, but the {p.goal.object} was put down "
+                             f"{motion.landings} time(s)")
         return Measured(ManipulateMetrics(
             object=motion,
             arm_arm_contacts=int(log["contacts/arm_arm"].max()),
@@ -224,7 +228,7 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
             sequence_s=round(state.sequence_s, 9),
             placements_as_planned=motion.landings == p.goal.placements,
             peak_torque_Nm={key: float(np.abs(qfrc[:, dof]).max()) for key, dof in state.dofs.items()},
-        ))
+        ), contradiction=contradiction)
 
     def summary(self, params: ManipulateParams, metrics: ManipulateMetrics) -> str:
         m, o = metrics, metrics.object
