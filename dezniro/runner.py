@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import functools
 import importlib.metadata
@@ -334,9 +335,9 @@ def execute(
         metrics = {**header, "success": False, "reason": INTERRUPTED, "interrupted": True}
         exit_code = EXIT_INTERRUPTED
     except OSError as err:  # a full disk, a folder gone, the video encoder killed: nothing of the run is kept
+        why = write_failure(out_dir, err)  # before the partial files go, which frees the disk
         remove_new(out_dir, before)
-        raise RunFault(f"the run stopped: cannot write into {out_dir}: {first_line(err)}; nothing of the run was "
-                       "kept") from err
+        raise RunFault(f"the run stopped: cannot write into {out_dir}: {why}; nothing of the run was kept") from err
     except BaseException:  # a defect of ours: shown as one, and nothing of the run left behind
         remove_new(out_dir, before)
         raise
@@ -361,9 +362,10 @@ def execute(
         try:
             write_results(scenario, out_dir, metrics, result, wall_s, video, origins)
         except OSError as err:
+            why = write_failure(out_dir, err)
             remove_new(out_dir, before)
-            raise RunFault(f"cannot write the run's results into {out_dir}: {first_line(err)}; nothing of the run "
-                           "was kept") from err
+            raise RunFault(f"cannot write the run's results into {out_dir}: {why}; nothing of the run was "
+                           "kept") from err
         if pending():
             metrics = {**metrics, "success": False, "interrupted": True,
                        "reason": f"{INTERRUPTED} while its results were written (they are complete)"}
@@ -450,6 +452,22 @@ def first_line(err: BaseException) -> str:
     """An exception's message as one line (an encoder's error carries its whole command line after it)."""
     text = str(err).strip()
     return text.splitlines()[0] if text else type(err).__name__
+
+
+FULL_DISK_BYTES = 1 << 20  # less free space than this after a failed write: the disk is what is full
+
+
+def write_failure(out_dir: Path, err: OSError) -> str:
+    """Why a write failed, in words: a full disk says so even where the writer saw only its pipe break (the
+    video encoder, whose own messages are kept off the terminal, dies of the full disk)."""
+    try:
+        free = shutil.disk_usage(out_dir).free
+    except OSError:
+        free = None
+    if err.errno == errno.ENOSPC or (free is not None and free < FULL_DISK_BYTES):
+        left = f" ({free // 1024} kB free)" if free is not None else ""
+        return f"no space left on the device{left}"
+    return first_line(err)
 
 
 def remove_new(out_dir: Path, before: set[Path]) -> None:
