@@ -55,6 +55,7 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
         return 2
     from dezniro import runner
     from dezniro.campaign.plan import campaign_files, describe_campaign, make_plan
+    from dezniro.campaign.bundle import pack
     from dezniro.campaign.sweep import run_sweep
     from dezniro.workers.backends import make_backend
 
@@ -73,6 +74,13 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
             raise InputError(f"--resume: {args.out} holds no sweep (no sweep.json)")
         plan = make_plan(args.scenario, args.grid, args.seeds, args.set, args.metric)
         backend = make_backend(args.backend, args.jobs or 0, args.address)
+        if not backend.shares_disk:  # every run's inputs must travel by content: refused here, not mid-sweep
+            try:
+                for r in plan.runs:
+                    pack(plan.base, r.overrides)
+            except DezniroError:
+                backend.close()
+                raise
     except DezniroError as err:
         print(f"run-sweep: error: {err}", file=sys.stderr)
         return err.exit_code

@@ -11,6 +11,7 @@ the base file's text and the run's overrides).
 from __future__ import annotations
 
 import json
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Any
 
 from dezniro import plots, runner, tasks
 from dezniro.campaign.aggregate import JUDGED, Row, label, summarise, write_summaries
+from dezniro.campaign.bundle import Bundle, outputs, pack, write_outputs
 from dezniro.campaign.plan import Run, SweepPlan
 from dezniro.io import write_json_atomic
 from dezniro.report import write_index, write_report
@@ -29,17 +31,32 @@ UPDATE_EVERY_S = 2.0  # how often the aggregates are rewritten while runs finish
 
 @dataclass(frozen=True)
 class Job:
-    """What a worker needs to make one run (picklable): the base file, the overrides, the folder, the hash."""
+    """What a worker needs to make one run (picklable): the base file, the overrides, the folder, the hash,
+    and for a worker that shares no disk with the driver the inputs by content (``bundle``: then the run is
+    made in a private folder and its files come back as data)."""
 
     base: str
     overrides: tuple[str, ...]
     folder: str
     run_hash: str
     video: bool = False
+    bundle: Bundle | None = None
 
 
 def run_one(job: Job) -> dict[str, Any]:
-    """One run of a sweep, in a worker: load, execute into its folder, report its exit code and metrics."""
+    """One run of a sweep, in a worker: load, execute into its folder, report its exit code and metrics (and,
+    from a bundle, the run folder's files)."""
+    if job.bundle is not None:
+        with tempfile.TemporaryDirectory(prefix="dezniro-run-") as private:
+            base = job.bundle.unpack(Path(private) / "in")
+            folder = Path(private) / "out"
+            value = _execute(Job(str(base), job.overrides, str(folder), job.run_hash, job.video))
+            value["outputs"] = outputs(folder, skip=(runner.LOCK_FILE,))
+            return value
+    return _execute(job)
+
+
+def _execute(job: Job) -> dict[str, Any]:
     folder = Path(job.folder)
     folder.mkdir(parents=True, exist_ok=True)
     write_json_atomic(folder / RUN_RECORD, {"hash": job.run_hash, "overrides": list(job.overrides)})
@@ -117,7 +134,9 @@ def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = F
         else:
             todo.append(r)
     resumed = len(rows)
-    jobs = [Job(str(plan.base), r.overrides, str(out_dir / r.folder), plan.run_hash(r), video) for r in todo]
+    carried = not backend.shares_disk  # a cluster's workers get the inputs by content and hand the files back
+    jobs = [Job(str(plan.base), r.overrides, str(out_dir / r.folder), plan.run_hash(r), video,
+                pack(plan.base, r.overrides) if carried else None) for r in todo]
     interrupted = False
     last_update = time.monotonic()
     try:
@@ -125,6 +144,8 @@ def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = F
             r = todo[k]
             if outcome.value is not None:
                 v = outcome.value
+                if "outputs" in v:  # the run's folder, made on a worker that shares no disk: written here
+                    write_outputs(out_dir / r.folder, v.pop("outputs"))
                 rows[r.index] = row(r, status_of(v["exit_code"], v["metrics"]), v["exit_code"], v["metrics"],
                                     v["wall_s"])
             else:

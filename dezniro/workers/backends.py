@@ -52,6 +52,7 @@ class Backend(Protocol):
 
     name: str
     workers: int
+    shares_disk: bool  # whether every worker reads and writes the driver's disk
 
     def outcomes(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Outcome]]:
         """(index, outcome) of every item, in the order they finish."""
@@ -91,6 +92,7 @@ class LocalBackend:
     """A process pool on this machine."""
 
     name = "local"
+    shares_disk = True  # its workers read the driver's files and write its folders
 
     def __init__(self, jobs: int = 0) -> None:
         if jobs < 0:
@@ -167,6 +169,7 @@ class RayBackend:
     started for the sweep and stopped after it."""
 
     name = "ray"
+    shares_disk = False  # a cluster's nodes need not share one: runs carry their inputs and return their files
 
     def __init__(self, address: str | None = None, jobs: int = 0) -> None:
         if jobs < 0:

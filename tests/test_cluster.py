@@ -1,0 +1,134 @@
+"""Sweeps on a Ray cluster whose worker shares no disk with the driver: a head node on this machine with no
+CPU (so no run is made where the driver's files are) and a worker node in its own mount namespace, where
+the sweep's folder, and the user's scenario and controller files in it, are a private, empty tmpfs. Every
+run must come back into the driver's folder, and --resume must fill the gaps the same way."""
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from dezniro.paths import SCENARIOS_DIR
+
+BIN = Path(sys.executable).parent
+pytest.importorskip("ray")
+
+USER_PID = '''
+import numpy as np
+
+
+class MyPid:
+    def reset(self, model, data, task):
+        self.task = task
+        self.qadr = [model.jnt_qposadr[model.joint(j).id] for j in task.joints]
+        self.dadr = [model.jnt_dofadr[model.joint(j).id] for j in task.joints]
+
+    def __call__(self, data):
+        q, qd, _ = self.task.reference(data.time)
+        return 500.0 * (q - data.qpos[self.qadr]) + 750.0 * (qd - data.qvel[self.dadr])
+'''
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def start(args: list[str], env: dict[str, str]) -> subprocess.Popen:
+    """A ``ray start --block`` in its own process group: ending the group ends every Ray process it made."""
+    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+
+
+@pytest.fixture(scope="session")
+def cluster(tmp_path_factory):
+    """(address, the folder the worker node cannot see, env) of a two-node cluster on loopback."""
+    if os.geteuid() != 0 or subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode != 0:
+        pytest.skip("needs root and unshare for a node that shares no disk")
+    hidden = tmp_path_factory.mktemp("driver")
+    port = free_port()
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PATH": f"{BIN}:{os.environ.get('PATH', '')}"}
+    ray = str(BIN / "ray")
+    head = start([ray, "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1", "--num-cpus=0",
+                  "--include-dashboard=false", "--disable-usage-stats", "--block"], env)
+    address = f"127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            time.sleep(0.2)
+    worker = start(["unshare", "-m", "sh", "-c", f"mount -t tmpfs none {hidden} && exec {ray} start "
+                    f"--address={address} --node-ip-address=127.0.0.1 --num-cpus=2 --block"], env)
+    probe = ("import ray, time; ray.init(address='%s', log_to_driver=False); t = time.time() + 60\n"
+             "while ray.cluster_resources().get('CPU', 0) < 2 and time.time() < t: time.sleep(0.2)\n"
+             "print(ray.cluster_resources().get('CPU', 0))" % address)
+    ready = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120)
+    try:
+        assert ready.stdout.strip().endswith("2.0"), ready.stderr
+        yield address, hidden, env
+    finally:  # SIGTERM lets each node stop its processes; what is left of the groups (daemons) is killed
+        for node in (worker, head):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(node.pid, signal.SIGTERM)
+        for node in (worker, head):
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                node.wait(timeout=3)
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(node.pid, signal.SIGKILL)
+
+
+def sweep(address, env, *args):
+    return subprocess.run([str(BIN / "run-sweep"), *args, "--backend", "ray", "--address", address, "--quiet"],
+                          capture_output=True, text=True, env=env, timeout=300)
+
+
+def test_a_sweep_of_the_users_files_on_a_node_without_them_brings_every_run_back(cluster):
+    address, hidden, env = cluster
+    user = hidden / "mine"
+    user.mkdir()
+    (user / "my_pid.py").write_text(USER_PID)
+    (user / "my-arm.toml").write_text((SCENARIOS_DIR / "arm-pid.toml").read_text() +
+                                      '\n[controllers]\narm = "my_pid.py:MyPid"\n')
+    out = hidden / "sweep"
+    done = sweep(address, env, str(user / "my-arm.toml"), "--seeds", "0..3", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    for k in range(4):
+        run = out / f"run-{k:05d}"
+        metrics = json.loads((run / "metrics.json").read_text())
+        assert metrics["success"] is True, metrics
+        assert {"trajectory.npz", "run.json", "report.html", "sweep-run.json"} <= {p.name for p in run.iterdir()}
+        assert json.loads((run / "run.json").read_text())["controllers"]["arm"]["class"] == "MyPid"
+    summary = json.loads((out / "metrics.json").read_text())
+    assert summary["succeeded"] == 4 and summary["errors"] == 0
+
+    # --resume: a run deleted on the driver is made again on the worker, the others are kept
+    for path in sorted((out / "run-00002").iterdir()):
+        path.unlink()
+    (out / "run-00002").rmdir()
+    again = sweep(address, env, str(user / "my-arm.toml"), "--seeds", "0..3", "--out", str(out), "--resume")
+    assert again.returncode == 0, again.stderr
+    assert "3 runs already complete were kept, 1 run now" in again.stdout
+    assert json.loads((out / "run-00002" / "metrics.json").read_text())["success"] is True
+
+
+def test_a_file_named_outside_the_scenarios_folder_is_refused_before_the_sweep(cluster, tmp_path):
+    address, hidden, env = cluster
+    (tmp_path / "elsewhere.py").write_text(USER_PID)
+    scenario = hidden / "outside.toml"
+    scenario.write_text((SCENARIOS_DIR / "arm-pid.toml").read_text() +
+                        f'\n[controllers]\narm = "{tmp_path / "elsewhere.py"}:MyPid"\n')
+    done = sweep(address, env, str(scenario), "--seeds", "0..1", "--out", str(hidden / "refused"))
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "outside the scenario's folder" in lines[0], done.stderr
+    assert not (hidden / "refused").exists()
