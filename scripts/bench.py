@@ -385,6 +385,49 @@ def bench_sweeps(runs: int = 200, name: str = "arm-pid") -> dict[str, Any]:
     return out
 
 
+def bench_campaign(runs: int = 1000, name: str = "arm-pid", workers: int = 2) -> dict[str, Any]:
+    """A long campaign holds: ``runs`` runs of ``name`` through run-sweep's machinery on ``workers`` local
+    workers, every run's folder complete, and each worker's resident memory from its run at the tenth of the
+    campaign to its last (growth: a leak per run would show as MB per 1,000 runs)."""
+    plan = make_sweep_plan(name, seeds=f"0..{runs - 1}")
+    root = Path(tempfile.mkdtemp(prefix="dezniro-bench-campaign-"))
+    try:
+        backend = LocalBackend(workers)
+        try:
+            result = run_sweep(plan, backend, root)
+        finally:
+            backend.close()
+        by_run = {r["run"]: r for r in result.rows}
+        complete = sum((root / r["folder"] / "metrics.json").is_file() and (root / r["folder"] / "run.json").is_file()
+                       for r in result.rows)
+        memory: dict[int, list[float]] = {}
+        tenth = runs // 10
+        for order, index in enumerate(result.finished):
+            w = by_run[index].get("worker") or {}
+            if order >= tenth and w.get("rss_mb") is not None:
+                memory.setdefault(int(w["pid"]), []).append(float(w["rss_mb"]))
+        growth = {str(pid): rss[-1] - rss[0] for pid, rss in memory.items()}
+        return {"runs": runs, "scenario": name, "workers": workers, "wall_s": result.wall_s,
+                "runs_per_min": 60.0 * runs / result.wall_s, "succeeded": result.count("succeeded"),
+                "folders_complete": int(complete),
+                "rss_mb_at_tenth": {str(pid): rss[0] for pid, rss in memory.items()},
+                "rss_mb_at_end": {str(pid): rss[-1] for pid, rss in memory.items()},
+                "rss_growth_mb": growth, "max_rss_growth_mb": max(growth.values()) if growth else None}
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def print_campaign(r: dict[str, Any]) -> None:
+    print(f"\n| campaign: {r['runs']} {r['scenario']} runs on {r['workers']} local workers | value | target |")
+    print("|---|---|---|")
+    print(f"| runs per minute | {r['runs_per_min']:.0f} ({r['wall_s']:.0f} s) | |")
+    print(f"| runs succeeded / folders complete | {r['succeeded']} / {r['folders_complete']} | {r['runs']} / "
+          f"{r['runs']} |")
+    for pid, growth in r["rss_growth_mb"].items():
+        print(f"| worker {pid}: resident memory at run {r['runs'] // 10} → the end | "
+              f"{r['rss_mb_at_tenth'][pid]:.0f} → {r['rss_mb_at_end'][pid]:.0f} MB ({growth:+.1f} MB) | < 50 MB |")
+
+
 def print_sweeps(r: dict[str, Any]) -> None:
     print(f"\n| sweep of {r['runs']} {r['scenario']} runs, headless | wall [s] | runs per minute | ratio | target |")
     print("|---|---|---|---|---|")
@@ -439,13 +482,18 @@ def update_sections(out: Path, **sections: Any) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
-    parser.add_argument("--only", choices=("sweeps", "drives", "planning", "interact"),
+    parser.add_argument("--only", choices=("sweeps", "campaign", "drives", "planning", "interact"),
                         help="run one section alone, print it and update that section of --out")
     args = parser.parse_args()
     if args.only == "sweeps":
         section = bench_sweeps()
         update_sections(args.out, sweeps=section)
         print_sweeps(section)
+        return 0
+    if args.only == "campaign":
+        section = bench_campaign()
+        update_sections(args.out, campaign=section)
+        print_campaign(section)
         return 0
     if args.only == "planning":
         section = bench_planning()
@@ -489,6 +537,7 @@ def main() -> int:
         "video_arm_pid": bench_video(),
         "video_brick_pass": bench_video("brick-pass"),
         "sweeps": bench_sweeps(),
+        "campaign": bench_campaign(),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, results)
@@ -532,6 +581,7 @@ def main() -> int:
               f"{r['knocked_fraction'] * 100:.0f} % |")
     print_planning(results["planning"])
     print_sweeps(results["sweeps"])
+    print_campaign(results["campaign"])
     return 0
 
 

@@ -11,9 +11,10 @@ the base file's text and the run's overrides).
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -65,7 +66,17 @@ def _execute(job: Job) -> dict[str, Any]:
     loaded = time.perf_counter()
     report = runner.execute(scenario, folder, video=job.video, index=False)  # records a Ctrl-C as interrupted
     return {"exit_code": report.exit_code, "metrics": report.metrics, "wall_s": time.perf_counter() - start,
-            "load_s": loaded - start}
+            "load_s": loaded - start, "worker": {"pid": os.getpid(), "rss_mb": resident_mb()}}
+
+
+def resident_mb() -> float | None:
+    """This process's resident memory [MB] (Linux's /proc; None elsewhere): a long campaign's workers are
+    watched for growth."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
 def status_of(exit_code: int | None, metrics: dict[str, Any] | None, outcome: Outcome | None = None) -> str:
@@ -95,10 +106,12 @@ def complete(folder: Path, run_hash: str) -> dict[str, Any] | None:
 
 
 def row(run: Run, status: str, exit_code: int | None, metrics: dict[str, Any] | None, wall_s: float | None,
-        error: str | None = None) -> Row:
+        error: str | None = None, worker: dict[str, Any] | None = None) -> Row:
     out: Row = {"run": run.index, "folder": run.folder, "values": list(run.values), "seed": run.seed,
                 "status": status, "exit_code": exit_code, "wall_s": wall_s,
                 "metrics": {k: v for k, v in (metrics or {}).items() if k not in ("scenario", "task", "seed")}}
+    if worker is not None:  # which process made it, and its memory after (summary.json; not a column)
+        out["worker"] = worker
     if error:
         out["metrics"]["error"] = error
     return out
@@ -112,6 +125,7 @@ class SweepResult:
     interrupted: bool
     resumed: int
     wall_s: float
+    finished: list[int] = field(default_factory=list)  # run indices in the order they finished
 
     def count(self, status: str) -> int:
         return sum(r["status"] == status for r in self.rows)
@@ -138,6 +152,7 @@ def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = F
     jobs = [Job(str(plan.base), r.overrides, str(out_dir / r.folder), plan.run_hash(r), video,
                 pack(plan.base, r.overrides) if carried else None) for r in todo]
     interrupted = False
+    finished: list[int] = []  # run indices in the order they finished (a worker's memory over the campaign)
     last_update = time.monotonic()
     try:
         for k, outcome in backend.outcomes(run_one, jobs):
@@ -147,7 +162,8 @@ def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = F
                 if "outputs" in v:  # the run's folder, made on a worker that shares no disk: written here
                     write_outputs(out_dir / r.folder, v.pop("outputs"))
                 rows[r.index] = row(r, status_of(v["exit_code"], v["metrics"]), v["exit_code"], v["metrics"],
-                                    v["wall_s"])
+                                    v["wall_s"], worker=v.get("worker"))
+                finished.append(r.index)
             else:
                 rows[r.index] = row(r, status_of(None, None, outcome), None, None, None, outcome.error)
             if say is not None:
@@ -164,7 +180,7 @@ def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = F
             if metrics is not None:
                 rows[r.index] = row(r, status_of(None, metrics), None, metrics, None)
     result = SweepResult(sorted(rows.values(), key=lambda r: r["run"]), interrupted, resumed,
-                         time.perf_counter() - start)
+                         time.perf_counter() - start, finished)
     finish(plan, out_dir, result, backend)
     return result
 
