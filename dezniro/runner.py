@@ -464,10 +464,9 @@ def write_failure(out_dir: Path, err: OSError) -> str:
         free = shutil.disk_usage(out_dir).free
     except OSError:
         free = None
-    if err.errno == errno.ENOSPC or (free is not None and free < FULL_DISK_BYTES):
-        left = f" ({free // 1024} kB free)" if free is not None else ""
-        return f"no space left on the device{left}"
-    return first_line(err)
+    if err.errno != errno.ENOSPC and free is not None and free < FULL_DISK_BYTES:
+        return f"no space left on the device ({free // 1024} kB free; the writer saw: {first_line(err)})"
+    return first_line(err)  # the system's own words, "No space left on device" among them
 
 
 def remove_new(out_dir: Path, before: set[Path]) -> None:

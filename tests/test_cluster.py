@@ -81,7 +81,10 @@ def cluster(tmp_path_factory):
         pytest.skip("needs root and unshare for a node that shares no disk")
     hidden = tmp_path_factory.mktemp("driver")
     port = free_port()
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PATH": f"{BIN}:{os.environ.get('PATH', '')}"}
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PATH": f"{BIN}:{os.environ.get('PATH', '')}",
+           # a dead node is found in ~3 s, not Ray's default ~30 s (the nodes are on this machine's loopback)
+           "RAY_health_check_period_ms": "1000", "RAY_health_check_timeout_ms": "1000",
+           "RAY_health_check_failure_threshold": "3"}
     head = start([str(BIN / "ray"), "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1", "--num-cpus=0",
                   "--include-dashboard=false", "--disable-usage-stats", "--block"], env)
     address = f"127.0.0.1:{port}"

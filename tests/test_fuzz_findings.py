@@ -134,14 +134,14 @@ def test_a_declared_goal_that_the_run_contradicts_fails_it(tmp_path):
 
 
 def test_a_full_disk_during_a_video_is_one_line_saying_so(tmp_path):
-    """A 400 kB tmpfs (in the run's own mount namespace, so nothing stays mounted) fills while the video is
+    """A 150 kB tmpfs (in the run's own mount namespace, so nothing stays mounted) fills while the video is
     recorded: exit 1, one line that says the disk is full (not the encoder's broken pipe), no ffmpeg output,
     nothing of the run kept."""
     if os.geteuid() != 0 or subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode != 0:
         pytest.skip("needs root and unshare to mount a small tmpfs for the run alone")
     disk = tmp_path / "disk"
     disk.mkdir()
-    script = (f"mount -t tmpfs -o size=400k none {disk} && {sys.executable} -m dezniro.cli arm-pid --out {disk}/o; "
+    script = (f"mount -t tmpfs -o size=150k none {disk} && {sys.executable} -m dezniro.cli arm-pid --out {disk}/o; "
               f"code=$?; ls -A {disk}/o > {tmp_path}/left.txt; exit $code")
     proc = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr

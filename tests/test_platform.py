@@ -124,18 +124,26 @@ def test_an_import_cycle_is_caught(tmp_path):
 
 
 def test_no_function_local_imports_of_the_package():
-    """Function-local imports are kept for optional dependencies only: none of dezniro's own modules (except in
+    """Function-local imports (imports inside a function's body; a module's import of an optional extra under
+    an ``if`` is not one) are kept for optional dependencies only: none of dezniro's own modules (except in
     the commands: the console scripts' entry points import their command inside the Ctrl-C guard, and the CLI
     imports the package after argparse, so --help stays instant and a MuJoCo that cannot load is one line, not
     a traceback; and ``dezniro.run``, which the package loads on first use so that ``import dezniro`` stays
     light)."""
+    import ast
+
     offenders = []
     for path in (REPO_ROOT / "dezniro").rglob("*.py"):
         if path.name in ("cli.py", "commands.py") or path.relative_to(REPO_ROOT).as_posix() == "dezniro/__init__.py":
             continue
-        for n, line in enumerate(path.read_text().splitlines(), 1):
-            if line.startswith((" ", "\t")) and line.strip().startswith(("from dezniro", "import dezniro")):
-                offenders.append(f"{path.relative_to(REPO_ROOT)}:{n}")
+        for func in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(func):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                if any(n == "dezniro" or n.startswith("dezniro.") for n in names):
+                    offenders.append(f"{path.relative_to(REPO_ROOT)}:{node.lineno}")
     assert not offenders, offenders
 
 

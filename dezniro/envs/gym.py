@@ -1,10 +1,9 @@
-"""Every simulating scenario as a Gymnasium environment, over the dm_env environment of ``dezniro.envs``.
+"""Every simulating scenario as a Gymnasium environment, over the dm_env environment of ``dezniro.envs``::
 
-    import gymnasium
-    import dezniro.envs  # registers dezniro/<scenario>-v0 for every shipped scenario that simulates one run
-
-    env = gymnasium.make("dezniro/brick-pass-v0")                      # or normalize_actions=True: [-1, 1]
-    env = gymnasium.make("dezniro/Scenario-v0", scenario="path/to/mine.toml", overrides=["seed=3"])
+    >>> import gymnasium
+    >>> import dezniro.envs  # registers dezniro/<scenario>-v0 for every shipped scenario that simulates one run
+    >>> env = gymnasium.make("dezniro/brick-pass-v0")                  # or normalize_actions=True: [-1, 1]
+    >>> env = gymnasium.make("dezniro/Scenario-v0", scenario="path/to/mine.toml", overrides=["seed=3"])
 
 The adapter is small and our own (Farama's shimmy bridges dm_control suites, but pins Gymnasium and reads a
 dm_control ``Environment``'s internals): observations are a ``Dict`` of the dm_env observations (each joint

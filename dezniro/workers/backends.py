@@ -183,8 +183,9 @@ class RayBackend:
             check_reachable(address)
         try:
             if address is None:
-                ray.init(num_cpus=jobs or available_cpus(), include_dashboard=False, log_to_driver=False,
-                         configure_logging=False)
+                # address="local": a Ray of the sweep's own, never a cluster that happens to run on this machine
+                ray.init(address="local", num_cpus=jobs or available_cpus(), include_dashboard=False,
+                         log_to_driver=False, configure_logging=False)
             else:
                 ray.init(address=address, log_to_driver=False, configure_logging=False)
         except Exception as err:  # noqa: BLE001 - Ray raises ConnectionError, ValueError or its own errors
