@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -39,9 +40,18 @@ def check() -> None:
 @contextlib.contextmanager
 def handled() -> Iterator[None]:
     """For a command's whole run: SIGINT and SIGTERM go to ``request`` (one the process ignores, as a
-    background job's SIGINT, stays ignored); the handlers before are restored, and the notes forgotten, after."""
+    background job's SIGINT, stays ignored), and a raise of ours that Python drops inside a finaliser is not
+    printed ("Exception ignored in ... KeyboardInterrupt" on the terminal): its note stands, and the next safe
+    point acts on it. The handlers and hook before are restored, and the notes forgotten, after."""
     previous = {s: signal.getsignal(s) for s in SIGNALS}
+    previous_hook = sys.unraisablehook
+
+    def unraisable(info: Any) -> None:
+        if not (_requested and isinstance(info.exc_value, KeyboardInterrupt)):
+            previous_hook(info)
+
     _requested.clear()
+    sys.unraisablehook = unraisable
     for s, handler in previous.items():
         if handler is not signal.SIG_IGN:
             signal.signal(s, request)
@@ -51,6 +61,7 @@ def handled() -> Iterator[None]:
         for s, handler in previous.items():
             if handler is not None:
                 signal.signal(s, handler)
+        sys.unraisablehook = previous_hook
         _requested.clear()
 
 

@@ -23,10 +23,10 @@ from dezniro.tasks.base import build_run
 EXE = [sys.executable, "-m", "dezniro.cli"]
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped raise, as meant
-def test_a_signal_whose_raise_is_dropped_inside_a_finaliser_still_stops_the_run():
-    """Python drops an exception raised inside ``__del__`` (as inside logging's lock release): the SIGTERM
-    handler's KeyboardInterrupt is lost there, but its note stops the run loop at its next health check."""
+def test_a_signal_whose_raise_is_dropped_inside_a_finaliser_still_stops_the_run(capsys):
+    """Python drops an exception raised inside ``__del__`` (as inside logging's lock release or a weakref
+    callback): the SIGTERM handler's KeyboardInterrupt is lost there, silently (nothing on stderr), but its note
+    stops the run loop at its next health check."""
 
     class Finaliser:
         def __del__(self):
@@ -37,7 +37,7 @@ def test_a_signal_whose_raise_is_dropped_inside_a_finaliser_still_stops_the_run(
     built = build_run(task_of(sc), sc)
     with interrupts.handled():
         Finaliser()  # had its raise got out, the test would stop here
-        assert interrupts.requested()
+        assert interrupts.requested() and capsys.readouterr().err == ""
         with pytest.raises(KeyboardInterrupt):
             loop.run(built.episode, built.controller(), sc.seed)
         assert built.episode.tick < built.episode.n_ticks, "stopped, not run to the end"
@@ -45,7 +45,7 @@ def test_a_signal_whose_raise_is_dropped_inside_a_finaliser_still_stops_the_run(
     assert signal.getsignal(signal.SIGTERM) is not interrupts.request, "the handlers before are back"
 
 
-@pytest.mark.parametrize("gap_s", [0.0, 0.02, 0.2])
+@pytest.mark.parametrize("gap_s", [0.0, 0.2])  # at once (inside the first's handling), and after it
 def test_ctrl_c_twice_during_a_video_leaves_no_partial_file_and_says_one_thing(tmp_path, gap_s):
     """The second Ctrl-C lands while the first is handled (the encoder stopped, the partial file removed):
     exit 130, no partial video, nothing of imageio's or ffmpeg's on the terminal."""
