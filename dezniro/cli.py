@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import time
 import typing
@@ -16,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dezniro import interrupts
 from dezniro.commands import guarded
 from dezniro.errors import DezniroError
 
@@ -172,28 +172,20 @@ def load_simulation(prog: str) -> bool:
     """Import MuJoCo and the runner (MuJoCo reads ``MUJOCO_GL`` as it loads). A Ctrl-C meanwhile would land
     inside ctypes calls of MuJoCo's and OpenGL's, which turn it into other errors or swallow it: it is noted
     instead, and raised once they have loaded. False (with one line said) if the GL backend cannot load."""
-    came: list[int] = []
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    for sig, handler in previous.items():
-        if handler is not signal.SIG_IGN:  # a signal the process ignores stays ignored
-            signal.signal(sig, lambda signum, frame: came.append(signum))
-    try:
-        from dezniro import runner, tasks  # noqa: F401
-    except Exception as err:  # a GL backend that cannot load fails in PyOpenGL or MuJoCo, in several ways
-        from dezniro import gl
+    with interrupts.held() as came:
+        try:
+            from dezniro import runner, tasks  # noqa: F401
+        except Exception as err:  # a GL backend that cannot load fails in PyOpenGL or MuJoCo, in several ways
+            from dezniro import gl
 
-        backend = os.environ.get("MUJOCO_GL", "(unset)")
-        missing = gl.missing_library()
-        if missing is None and not isinstance(err, (ImportError, RuntimeError)):
-            raise  # not the GL backend: a defect of ours, shown as one
-        why = missing or f"{type(err).__name__}: {err}"
-        print(f"{prog}: error: cannot load MuJoCo with MUJOCO_GL={backend}: {why}", file=sys.stderr)
-        return False
-    finally:
-        for sig, handler in previous.items():
-            if handler is not None:
-                signal.signal(sig, handler)
-    if came:
+            backend = os.environ.get("MUJOCO_GL", "(unset)")
+            missing = gl.missing_library()
+            if missing is None and not isinstance(err, (ImportError, RuntimeError)):
+                raise  # not the GL backend: a defect of ours, shown as one
+            why = missing or f"{type(err).__name__}: {err}"
+            print(f"{prog}: error: cannot load MuJoCo with MUJOCO_GL={backend}: {why}", file=sys.stderr)
+            return False
+    if came():
         raise KeyboardInterrupt
     return True
 
