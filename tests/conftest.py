@@ -153,6 +153,7 @@ def _uses_a_module_fixture(item: pytest.Function) -> bool:
                for name in info.names_closure for d in info.name2fixturedefs.get(name, ()))
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist's own, which reads the groups to schedule by them
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         if isinstance(item, pytest.Function):
@@ -162,3 +163,15 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                 item.user_properties.append(("slow_because", reason))
             if SERVES_ON_A_PORT.search(_code_of(item)) or _uses_a_module_fixture(item):
                 item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Under ``--dist loadgroup`` every grouped test must carry its group in its node id, which is what xdist
+    schedules by: pytest 9.2 with xdist 3.8 silently drops it (pytest-xdist#1386), and the tests of a module
+    then build their shared runs once a worker and race for the viewer's port. Fail loudly instead."""
+    if not getattr(session.config.option, "loadgroup", False):
+        return
+    lost = [i.nodeid for i in session.items if i.get_closest_marker("xdist_group") and "@" not in i.nodeid]
+    if lost:
+        raise pytest.UsageError(f"pytest-xdist did not group {len(lost)} tests (first: {lost[0]}); pytest and "
+                                "pytest-xdist as pinned in requirements.lock group them")
