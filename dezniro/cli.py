@@ -197,12 +197,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    if not load_simulation("run-scenario"):  # after argparse, so --help stays instant
-        return 2
-    from dezniro import runner, tasks
-    from dezniro import scenario as scenario_mod
+    if args.list:  # the files alone: no MuJoCo (a tenth of a second, not the seconds a run's imports take)
+        from dezniro import scenario as scenario_mod
 
-    if args.list:
         try:
             for name, path in scenario_mod.scenario_files().items():
                 print(f"{name:28s} {scenario_mod.describe(path)}")
@@ -210,6 +207,9 @@ def _main(argv: Sequence[str] | None) -> int:
         except BrokenPipeError:  # the reader (e.g. `| head`) stopped reading: not an error of ours
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    if not load_simulation("run-scenario"):  # after argparse, so --help stays instant
+        return 2
+    from dezniro import runner, tasks
     problem = viewer_problem(args, live=True)
     if problem is not None:
         print(f"run-scenario: error: {problem}", file=sys.stderr)

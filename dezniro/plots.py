@@ -8,6 +8,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.plan.grid import Footprint, dilate, footprint_mask
+from dezniro.plan.paths import path_length
+
 
 def _writable_matplotlib_home() -> None:
     """matplotlib prints two warnings when it cannot make its config or cache folder (a read-only ``$HOME``),
@@ -29,22 +35,19 @@ def _writable_matplotlib_home() -> None:
             return
 
 
-_writable_matplotlib_home()
+def new_figure(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (8.0, 4.0), **kw: Any) -> tuple[Any, Any]:
+    """A figure and its axes (as ``pyplot.subplots`` gives them) made without pyplot: matplotlib is imported
+    by the first plot of a run, not by every command that might plot (0.4 s of a short run's start), and a
+    figure nobody registered needs no closing."""
+    _writable_matplotlib_home()
+    from matplotlib.figure import Figure  # Agg renders it: no GUI backend is ever chosen
 
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")  # headless; must precede pyplot
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
-
-from dezniro.plan.grid import Footprint, dilate, footprint_mask  # noqa: E402
-from dezniro.plan.paths import path_length
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def save(fig: plt.Figure, path: Path) -> str:
-    """Write a figure atomically (temp file, then rename) and close it; returns the file name."""
+def save(fig: Any, path: Path) -> str:
+    """Write a figure atomically (temp file, then rename); returns the file name."""
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
     try:
         fig.savefig(tmp, dpi=100)
@@ -52,8 +55,6 @@ def save(fig: plt.Figure, path: Path) -> str:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    finally:
-        plt.close(fig)
     return path.name
 
 
@@ -61,7 +62,7 @@ def plot_arm_run(arrays: Mapping[str, NDArray[np.float64]], joints: Sequence[str
     """Joint error over time, one panel per joint, and the end-effector error against its target."""
     t = arrays["time"]
     err = arrays["target/q_ref"] - arrays["qpos"]
-    fig, axes = plt.subplots(len(joints), 1, figsize=(8, 2.2 * len(joints)), sharex=True)
+    fig, axes = new_figure(len(joints), 1, figsize=(8, 2.2 * len(joints)), sharex=True)
     for ax, j, name in zip(np.atleast_1d(axes), range(len(joints)), joints):
         ax.plot(t, err[:, j], lw=1.2)
         ax.axhline(0.0, color="k", lw=0.5)
@@ -72,7 +73,7 @@ def plot_arm_run(arrays: Mapping[str, NDArray[np.float64]], joints: Sequence[str
     fig.tight_layout()
     files = [save(fig, out_dir / "joint_error.png")]
 
-    fig, ax = plt.subplots(figsize=(8, 3))
+    fig, ax = new_figure(figsize=(8, 3))
     ax.plot(t, np.linalg.norm(arrays["pos/ee"] - arrays["target/xyz"], axis=1), label="to the target")
     ax.plot(t, np.linalg.norm(arrays["pos/ee"] - arrays["target/ee_ref"], axis=1), label="to the reference")
     if "baseline/pos/ee" in arrays:
@@ -94,7 +95,7 @@ def plot_tracking(arrays: Mapping[str, NDArray[np.float64]], side: str, out_dir:
     t = arrays["time"]
     pos, ref = arrays[f"pos/{side}/tcp"], arrays["target/tcp_pos"]
     quat, qref = arrays[f"quat/{side}/tcp"], arrays["target/tcp_quat"]
-    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    fig, axes = new_figure(5, 1, figsize=(8, 11), sharex=True)
     for k, axis in enumerate("xyz"):
         axes[k].plot(t, ref[:, k], "--", lw=1.2, label="desired")
         axes[k].plot(t, pos[:, k], lw=1.0, label="actual")
@@ -120,7 +121,7 @@ def plot_sweep(
     """One overlay plot per joint: every gain row's step response against the reference."""
     files = []
     for j, name in enumerate(joints):
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = new_figure(figsize=(8, 4))
         for arrays, label in zip(runs, labels):
             ax.plot(arrays["time"], arrays["qpos"][:, j], lw=1.1, label=f"Kp/Ki/Kd {label}")
         ref = runs[0]["target/q_ref"][:, j]
@@ -150,7 +151,7 @@ def _show_map(ax: Any, grid: Any, cspace: Any | None = None) -> None:
 
 def plot_cspace(original: Any, width_m: float, out_dir: Path) -> str:
     """The lab's Task A figure: the original map, and its dilations by the 16x16 square and the r = 8 px disc."""
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
+    fig, axes = new_figure(1, 3, figsize=(15, 5.4))
     _show_map(axes[0], original)
     axes[0].set_title("original map")
     kinds: tuple[Footprint, Footprint] = ("square", "disc")
@@ -172,7 +173,9 @@ def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path, margin: floa
     C-space dilated by the robot and twice the safety ``margin`` [m]."""
     files = [plot_cspace(original, params.robot.width_m, out_dir)]
     cspace = dilate(original, params.robot.footprint, params.robot.width_m + 2 * margin)
-    fig, ax = plt.subplots(figsize=(8, 8))
+    from matplotlib.collections import LineCollection
+
+    fig, ax = new_figure(figsize=(8, 8))
     _show_map(ax, original, cspace)
     figure = plan.figure
     if figure.roadmap is not None and figure.samples is not None:
@@ -223,7 +226,7 @@ def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path, margin: floa
 
 def plot_drive(original: Any, path: NDArray[np.float64], driven: NDArray[np.float64], out_dir: Path) -> list[str]:
     """The planned path against the base's driven track in MuJoCo."""
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = new_figure(figsize=(8, 8))
     _show_map(ax, original)
     ax.plot(path[:, 0], path[:, 1], "-o", color="tab:green", lw=2, ms=3, label="planned")
     ax.plot(driven[:, 0], driven[:, 1], "-", color="tab:red", lw=1.2, label="driven (MuJoCo)")
@@ -235,9 +238,11 @@ def plot_drive(original: Any, path: NDArray[np.float64], driven: NDArray[np.floa
 
 def plot_drive_compare(original: Any, drives: Sequence[tuple[str, NDArray[np.float64]]], out_dir: Path) -> str:
     """``drive_compare.png``: every driven track on the map, labelled in the order given (fastest first)."""
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = new_figure(figsize=(8, 8))
     _show_map(ax, original)
-    colours = plt.get_cmap("tab10")
+    import matplotlib
+
+    colours = matplotlib.colormaps["tab10"]
     for i, (label, driven) in enumerate(drives):
         ax.plot(driven[:, 0], driven[:, 1], "-", color=colours(i % 10), lw=1.6, label=label)
     ax.legend(loc="lower left", fontsize=8)
@@ -250,7 +255,7 @@ def plot_coverage(seconds: NDArray[np.float64], region_m: Sequence[float], cell_
     """``coverage.png``: the region's cells, shaded by how long the sponge's contact patch covered each during
     the strokes; grey cells were never wiped."""
     x0, x1, y0, y1 = region_m
-    fig, ax = plt.subplots(figsize=(5, 7))
+    fig, ax = new_figure(figsize=(5, 7))
     shown = np.ma.masked_equal(seconds, 0.0)
     img = ax.imshow(shown.T, origin="lower", extent=(x0, x1, y0, y1), cmap="viridis", aspect="equal")
     ax.set_facecolor("#d0d0d0")
@@ -272,7 +277,7 @@ def plot_campaign(summaries: Mapping[str, Sequence[Mapping[str, Any]]], metric: 
     for key, points in summaries.items():
         labels = [p["label"] for p in points]
         x = np.arange(len(points))
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        fig, (ax1, ax2) = new_figure(2, 1, figsize=(8, 6), sharex=True)
         rate = np.array([np.nan if p["success_rate"] is None else 100 * p["success_rate"] for p in points])
         ci = np.array([[np.nan, np.nan] if p["success_rate_ci95"] is None else p["success_rate_ci95"]
                        for p in points]) * 100
@@ -296,7 +301,7 @@ def plot_campaign(summaries: Mapping[str, Sequence[Mapping[str, Any]]], metric: 
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in key)
         files.append(save(fig, out_dir / f"sweep_{safe}.png"))
     if not summaries and metric and len(all_metric_values):
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = new_figure(figsize=(8, 4))
         ax.hist(all_metric_values, bins=min(30, max(5, len(all_metric_values) // 4)))
         ax.set_xlabel(metric)
         ax.set_ylabel("runs")
@@ -312,7 +317,7 @@ def plot_convergence(generations: Sequence[Mapping[str, Any]], metric: str, infe
     points = [(g["generation"], g["best"]) for g in generations if g["best"] < infeasible]
     if not points:
         return None
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = new_figure(figsize=(7, 3.5))
     gens, best = zip(*points)
     ax.plot(gens, best, "o-")
     ax.set_xlabel("generation")

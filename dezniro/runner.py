@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
 
 import imageio_ffmpeg
 import mujoco
@@ -65,6 +65,11 @@ from dezniro.tasks.base import (
 from dezniro.workers.backends import LocalBackend, available_cpus
 
 Metrics = dict[str, Scalar]  # metrics.json: the header, the task's metrics by name, the verdict
+# What a run writes: ``full`` everything (metrics.json, run.json, the scenario as run, trajectory.npz, scene.xml
+# and .mjb, the task's plots and tables, report.html), ``lean`` only metrics.json and run.json (a campaign's
+# runs: writing the rest is most of a short run's cost; ``replay`` and the report need ``full``).
+Outputs = Literal["full", "lean"]
+OUTPUTS: tuple[Outputs, ...] = ("full", "lean")
 
 EXIT_SUCCESS = 0
 EXIT_TASK_FAILED = EXIT_RUN_FAILED  # a run whose criteria do not hold, or that failed (dezniro.errors.RunFailure)
@@ -303,6 +308,7 @@ def execute(
     live: Observer | None = None,
     index: bool = True,
     prepared: Prepared | None = None,
+    outputs: Outputs = "full",
 ) -> Report:
     """Run ``scenario`` and write its outputs into ``out_dir`` (which must exist): metrics.json, run.json,
     the scenario file as run, the trajectory and model, then report.html, and the index of the folder of runs.
@@ -310,12 +316,17 @@ def execute(
     A diverged simulation and Ctrl-C are recorded as failures (exit codes 1 and 130), with their report;
     nothing already written is left half-written. ``live`` watches the run as it happens (a viewer). A sweep
     passes ``index=False`` and writes its folder's index itself, once for many runs. ``prepared`` is the run
-    ``preflight`` built (built here when not given).
+    ``preflight`` built (built here when not given). ``outputs="lean"`` writes metrics.json and run.json only
+    (no video then).
     """
+    if outputs not in OUTPUTS:
+        raise ValueError(f"outputs: expected one of {OUTPUTS}, got {outputs!r}")
+    lean = outputs == "lean"
+    video = video and not lean
     task = task_of(scenario)
     header: dict[str, Any] = {"scenario": scenario.name, "seed": scenario.seed, "task": task.name}
     start = time.perf_counter()
-    ctx = RunContext(out_dir=out_dir, video=video, progress=progress, jobs=jobs, live=live)
+    ctx = RunContext(out_dir=None if lean else out_dir, video=video, progress=progress, jobs=jobs, live=live)
     before = set(out_dir.iterdir())
     result: TaskResult | None = None
     user_traceback = None
@@ -360,7 +371,7 @@ def execute(
     # one that came meanwhile is then recorded in metrics.json and the run exits 130.
     with interrupts.held() as pending:
         try:
-            write_results(scenario, out_dir, metrics, result, wall_s, video, origins)
+            write_results(scenario, out_dir, metrics, result, wall_s, video, origins, lean)
         except OSError as err:
             why = write_failure(out_dir, err)
             remove_new(out_dir, before)
@@ -371,7 +382,8 @@ def execute(
                        "reason": f"{INTERRUPTED} while its results were written (they are complete)"}
             exit_code = EXIT_INTERRUPTED
             write_json_atomic(out_dir / "metrics.json", metrics)
-            write_report(out_dir)
+            if not lean:
+                write_report(out_dir)
     if index:
         try:
             write_index(out_dir.parent)
@@ -492,9 +504,14 @@ def record_interrupted(scenario: Scenario, out_dir: Path) -> None:
 
 
 def write_results(scenario: Scenario, out_dir: Path, metrics: Metrics, result: TaskResult | None, wall_s: float,
-                  video: bool, origins: Mapping[str, Origin] | None = None) -> None:
-    """metrics.json, the trajectory, the model, run.json with the scenario's copy, and the report."""
+                  video: bool, origins: Mapping[str, Origin] | None = None, lean: bool = False) -> None:
+    """metrics.json, the trajectory, the model, run.json with the scenario's copy, and the report (``lean``:
+    metrics.json and run.json alone)."""
     write_json_atomic(out_dir / "metrics.json", metrics)
+    if lean:
+        write_run_record(scenario, out_dir, metrics, wall_s, result.sim_time_s if result else 0.0, video, origins,
+                         outputs="lean")
+        return
     if result is not None and result.arrays:
         write_npz_atomic(out_dir / "trajectory.npz", result.arrays)
     if result is not None and result.spec is not None:
@@ -515,6 +532,11 @@ def criteria_record(scenario: Scenario, metrics: Metrics) -> list[dict[str, Any]
 
 def versions() -> dict[str, str]:
     """The versions a run depends on, for its record."""
+    return dict(_versions())
+
+
+@functools.cache  # one process's versions do not change: a sweep's worker reads them once
+def _versions() -> dict[str, str]:
     out = {"dezniro": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
            "python": platform.python_version(), "platform": platform.platform()}
     for name in ("scipy", "dm_control", "mink", "imageio"):
@@ -527,15 +549,17 @@ def versions() -> dict[str, str]:
 
 def write_run_record(
     scenario: Scenario, out_dir: Path, metrics: Metrics, wall_s: float, sim_s: float, video: bool,
-    origins: Mapping[str, Origin] | None = None,
+    origins: Mapping[str, Origin] | None = None, outputs: Outputs = "full",
 ) -> None:
     """``run.json`` (how the run was made: file, overrides, the controllers of the user's that ran in place of
     the task's, criteria as judged, times, versions) and ``scenario.toml``, the file's text as it was when the
-    run started."""
-    try:
-        text = scenario.source.read_text(encoding="utf-8")
-    except OSError:
-        text = None
+    run started (a ``full`` run's)."""
+    text = None
+    if outputs == "full":
+        try:
+            text = scenario.source.read_text(encoding="utf-8")
+        except OSError:
+            pass
     if text is not None:
         if scenario.overrides:
             text = "".join(f"# run with --set {o}\n" for o in scenario.overrides) + text
@@ -553,6 +577,7 @@ def write_run_record(
             "sim_time_s": sim_s,
             "finished_at": datetime.now().astimezone().isoformat(timespec="seconds"),
             "video": video,
+            "outputs": outputs,
             "mujoco": mujoco.__version__,
             "python": platform.python_version(),
             "versions": versions(),

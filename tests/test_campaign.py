@@ -169,10 +169,27 @@ def test_sweep_summary_and_pages(small_sweep):
     assert "| [300,300,300] | 2 | 0 | 0 % [0, 66] |" in (out / "summary.md").read_text()
     assert (out / "sweep_controller_kp.png").stat().st_size > 0
     report = (out / "report.html").read_text()
-    assert "sweep complete: 2 of 4 finished runs succeeded" in report and "run-00003/report.html" in report
-    assert "run-00000/report.html" in (out / "index.html").read_text()
+    assert "sweep complete: 2 of 4 finished runs succeeded" in report and "run-00003/metrics.json" in report
+    assert "run-00000/metrics.json" in (out / "index.html").read_text(), "a lean run's row links its metrics"
     assert "sweep/report.html" in (out.parent / "index.html").read_text(), "the sweep is in the folder of runs"
     assert json.loads((out / "metrics.json").read_text())["success"] is True
+
+
+def test_a_sweeps_runs_are_lean_unless_asked_for_everything(small_sweep, tmp_path):
+    """By default each run of a sweep writes its metrics.json and run.json and nothing else (the rest is most of a
+    short run's cost); ``outputs="full"`` writes what run-scenario writes, with the same metrics."""
+    plan, out, _ = small_sweep
+    lean = {p.name for p in (out / "run-00002").iterdir()}
+    assert lean == {"metrics.json", "run.json", "sweep-run.json"}
+    assert json.loads((out / "run-00002" / "run.json").read_text())["outputs"] == "lean"
+    one = make_plan("arm-pid", ["controller.kp=[[500.0, 500.0, 500.0]]"], "0..0")  # run-00002's point and seed
+    run_sweep(one, LocalBackend(1), tmp_path, outputs="full")
+    full = {p.name for p in (tmp_path / "run-00000").iterdir()}
+    assert {"trajectory.npz", "scene.mjb", "report.html", "scenario.toml", "joint_error.png"} <= full
+    same = json.loads((tmp_path / "run-00000" / "metrics.json").read_text())
+    lean_metrics = json.loads((out / "run-00002" / "metrics.json").read_text())
+    assert {k: v for k, v in same.items() if not k.endswith("_wall_s")} == {
+        k: v for k, v in lean_metrics.items() if not k.endswith("_wall_s")}
 
 
 def test_resume_runs_only_what_is_missing_or_changed(small_sweep, tmp_path):

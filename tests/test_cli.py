@@ -36,6 +36,43 @@ def test_list_names_every_scenario():
         assert name in proc.stdout
 
 
+# What a command imports, run as its console script runs it: the modules of ``HEAVY`` it loaded, one per line.
+IMPORTED = """
+import sys
+from dezniro.commands import run_scenario
+sys.argv = ["run-scenario", *sys.argv[1:]]
+try:
+    run_scenario()
+except SystemExit:
+    pass
+heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy.sparse.csgraph", "scipy.ndimage", "scipy.optimize",
+         "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
+print("\\n".join(m for m in heavy if m in sys.modules), file=sys.stderr)
+"""
+
+
+def imported_by(*args):
+    proc = subprocess.run([sys.executable, "-c", IMPORTED, *args], capture_output=True, text=True, timeout=300)
+    return set(proc.stderr.split()), proc
+
+
+@pytest.mark.parametrize("args", [("--help",), ("--list",)])
+def test_help_and_list_never_load_the_physics(args):
+    """``--help`` and ``--list`` answer from the files alone: MuJoCo and every other heavy library stay
+    unloaded (each is seconds of a short command's start)."""
+    loaded, proc = imported_by(*args)
+    assert proc.returncode == 0 and proc.stdout
+    assert loaded == set(), loaded
+
+
+def test_a_run_loads_what_its_task_needs_and_nothing_else(tmp_path):
+    """A headless arm run loads MuJoCo and matplotlib for its plots, and none of what other tasks need: mink and
+    its QP solvers (IK), scipy's planners, optimiser and statistics, Ray, dm_control, Gymnasium."""
+    loaded, proc = imported_by("arm-pid", "--no-video", "--out", str(tmp_path / "run"))
+    assert (tmp_path / "run" / "metrics.json").is_file(), proc.stderr
+    assert loaded - {"imageio"} == {"mujoco", "matplotlib"}, loaded  # imageio: 16 ms, the video's writer
+
+
 def test_outputs_of_a_headless_run(tmp_path):
     out = tmp_path / "run"
     assert cli.main(["arm-pid", "--out", str(out), "--no-video"]) == 0

@@ -69,6 +69,16 @@ def test_a_key_the_task_reads_takes_effect(task):
     assert before is not None and after is not None and before != after, (metric, before, after)
 
 
+def test_the_registry_makes_each_task_under_its_own_name():
+    """``task = "<name>"`` makes the task whose class carries that name, and only when asked for (the registry
+    lists its names without importing a task module); an unknown name is a KeyError, as a dict's."""
+    for name in TASKS:
+        assert TASKS[name].name == name
+    assert TASKS["arm-targets"] is TASKS["arm-targets"], "one task object per name"
+    with pytest.raises(KeyError):
+        TASKS["no-such-task"]
+
+
 def _modules():
     package = REPO_ROOT / "dezniro"
     return sorted(".".join(p.relative_to(REPO_ROOT).with_suffix("").parts).removesuffix(".__init__")

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.stats import binomtest
 
 from dezniro.io import write_json_atomic, write_text_atomic
 
@@ -61,6 +60,8 @@ def wilson(successes: int, n: int) -> tuple[float, float]:
     """The 95 % Wilson score interval of a success rate (scipy's ``binomtest``)."""
     if n == 0:
         return (math.nan, math.nan)
+    from scipy.stats import binomtest  # scipy.stats takes 0.5 s to import: the summary's, not every worker's
+
     ci = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
     return float(ci.low), float(ci.high)
 

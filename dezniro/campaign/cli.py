@@ -39,7 +39,11 @@ def sweep_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, help="workers (default: every CPU this process may use, or the cluster's)")
     p.add_argument("--out", type=Path, help="output folder (default runs/<name>-sweep-<timestamp>/)")
     p.add_argument("--resume", action="store_true", help="go on with a sweep in --out: skip its complete runs")
-    p.add_argument("--video", action="store_true", help="render every run's video (off by default)")
+    p.add_argument("--video", action="store_true", help="render every run's video (off by default; implies "
+                                                        "--outputs full)")
+    p.add_argument("--outputs", choices=("lean", "full"), default="lean",
+                   help="what each run writes: lean (default) its metrics.json and run.json; full everything "
+                        "run-scenario writes (trajectory, model, plots, report: for replay and the report pages)")
     p.add_argument("--quiet", action="store_true", help="no line per finished run")
     return p
 
@@ -93,7 +97,8 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
               f"workers) into {out.path}/", flush=True)
         try:
             say = None if args.quiet else (lambda line: print(line, flush=True))
-            result = run_sweep(plan, backend, out.path, resume=args.resume, video=args.video, say=say)
+            result = run_sweep(plan, backend, out.path, resume=args.resume, video=args.video, say=say,
+                               outputs=args.outputs)
         finally:
             out.release()
     except DezniroError as err:

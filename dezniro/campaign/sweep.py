@@ -42,6 +42,7 @@ class Job:
     run_hash: str
     video: bool = False
     bundle: Bundle | None = None
+    outputs: runner.Outputs = "lean"
 
 
 def run_one(job: Job) -> dict[str, Any]:
@@ -51,7 +52,7 @@ def run_one(job: Job) -> dict[str, Any]:
         with tempfile.TemporaryDirectory(prefix="dezniro-run-") as private:
             base = job.bundle.unpack(Path(private) / "in")
             folder = Path(private) / "out"
-            value = _execute(Job(str(base), job.overrides, str(folder), job.run_hash, job.video))
+            value = _execute(Job(str(base), job.overrides, str(folder), job.run_hash, job.video, None, job.outputs))
             value["outputs"] = outputs(folder, skip=(runner.LOCK_FILE,))
             return value
     return _execute(job)
@@ -64,7 +65,8 @@ def _execute(job: Job) -> dict[str, Any]:
     start = time.perf_counter()
     scenario = tasks.load(job.base, job.overrides)
     loaded = time.perf_counter()
-    report = runner.execute(scenario, folder, video=job.video, index=False)  # records a Ctrl-C as interrupted
+    report = runner.execute(scenario, folder, video=job.video, index=False,  # records a Ctrl-C as interrupted
+                            outputs=job.outputs)
     return {"exit_code": report.exit_code, "metrics": report.metrics, "wall_s": time.perf_counter() - start,
             "load_s": loaded - start, "worker": {"pid": os.getpid(), "rss_mb": resident_mb()}}
 
@@ -132,13 +134,18 @@ class SweepResult:
 
 
 def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = False, video: bool = False,
-              say: Any = None) -> SweepResult:
-    """Run ``plan`` on ``backend`` into ``out_dir`` (which exists and is held by this sweep)."""
+              say: Any = None, outputs: runner.Outputs = "lean") -> SweepResult:
+    """Run ``plan`` on ``backend`` into ``out_dir`` (which exists and is held by this sweep); each run writes
+    ``outputs`` (``lean``: its metrics.json and run.json; ``full``, as a video needs: everything
+    ``run-scenario`` writes)."""
+    if video:
+        outputs = "full"
     start = time.perf_counter()
     write_json_atomic(out_dir / "sweep.json", {
         "name": plan.name, "base": str(plan.base), "set": list(plan.common),
         "grid": {k: list(v) for k, v in plan.grid}, "seeds": [plan.seeds[0], plan.seeds[-1]] if plan.seeds else None,
-        "metric": plan.metric, "runs": len(plan.runs), "backend": backend.name, "workers": backend.workers})
+        "metric": plan.metric, "runs": len(plan.runs), "backend": backend.name, "workers": backend.workers,
+        "outputs": outputs})
     rows: dict[int, Row] = {}
     todo: list[Run] = []
     for r in plan.runs:
@@ -150,7 +157,7 @@ def run_sweep(plan: SweepPlan, backend: Backend, out_dir: Path, resume: bool = F
     resumed = len(rows)
     carried = not backend.shares_disk  # a cluster's workers get the inputs by content and hand the files back
     jobs = [Job(str(plan.base), r.overrides, str(out_dir / r.folder), plan.run_hash(r), video,
-                pack(plan.base, r.overrides) if carried else None) for r in todo]
+                pack(plan.base, r.overrides) if carried else None, outputs) for r in todo]
     interrupted = False
     finished: list[int] = []  # run indices in the order they finished (a worker's memory over the campaign)
     last_update = time.monotonic()

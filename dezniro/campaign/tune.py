@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from scipy.optimize import differential_evolution
 
 from dezniro import plots, runner, tasks
 from dezniro.campaign.plan import toml_value
@@ -230,6 +229,8 @@ def tune(spec: TuneSpec, backend: Backend, say: Any = None) -> TuneResult:
         if say is not None:
             shown = f"infeasible (violation {best / INFEASIBLE - 1:.3g})" if best >= INFEASIBLE else f"{best:.6g}"
             say(f"run-tune: generation {len(generations)}: best {spec.metric} {shown}")
+
+    from scipy.optimize import differential_evolution  # the tuner's alone
 
     result = differential_evolution(objective, bounds, maxiter=spec.maxiter, popsize=spec.popsize, seed=spec.seed,
                                     workers=backend, updating="deferred", polish=False, callback=callback,

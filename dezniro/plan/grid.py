@@ -14,10 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Protocol
 
-import imageio.v3 as iio
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from dezniro.errors import ScenarioError
 
@@ -159,6 +157,8 @@ def load_map(path: Path, resolution_m: float, origin_m: tuple[float, float]) -> 
     if not path.is_file():
         raise ScenarioError(f"map {path}: no such file")
     try:
+        import imageio.v3 as iio  # a map file's reader, imported by the runs that read one
+
         image = np.asarray(iio.imread(path))
     except Exception as err:  # imageio raises several types for unreadable files, with install hints after
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
@@ -201,6 +201,8 @@ def dilate(grid: OccupancyMap, kind: Footprint, width_m: float) -> OccupancyMap:
     radius squared, which is the mask's own rule, so the result is the same cells (a test checks it against
     ``binary_dilation``) in a fifth of the time on the lab's map.
     """
+    from scipy import ndimage  # 0.3 s to import: the runs that plan import it, not every run
+
     if kind == "disc" and grid.occupied.any():
         radius = width_m / 2 / grid.resolution_m
         squared = np.rint(ndimage.distance_transform_edt(~grid.occupied) ** 2)  # integers: exact

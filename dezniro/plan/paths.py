@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from dezniro.plan.grid import Checker, OccupancyMap
 
@@ -41,6 +40,8 @@ def clearance_along(original: OccupancyMap, points: NDArray[np.float64], robot_r
     centres = original.cell_centres(ix, iy)
     if not len(centres):  # a map without obstacles: only its edge
         return np.asarray(border - robot_radius_m)
+    from scipy.spatial import cKDTree  # imported by the runs that measure a path's clearance
+
     _, nearest = cKDTree(centres).query(pts, k=min(9, len(centres)))
     nearest = nearest.reshape(len(pts), -1)
     gap = np.abs(centres[nearest] - pts[:, None, :]) - original.resolution_m / 2

@@ -35,6 +35,7 @@ class RunRow:
     wall_s: float | None
     finished: float  # POSIX time the run's metrics were written [s]
     thumb: str | None  # a file in the folder: the video's last frame, else the first plot
+    page: str = "report.html"  # what the row links to: the report, or a lean run's metrics.json
 
 
 def read_json(path: Path) -> dict[str, Any]:
@@ -99,6 +100,7 @@ def run_row(folder: Path) -> RunRow | None:
         wall_s=float(wall) if isinstance(wall, (int, float)) else None,
         finished=(folder / "metrics.json").stat().st_mtime,
         thumb=thumbnail(folder),
+        page="report.html" if (folder / "report.html").is_file() else "metrics.json",
     )
 
 
@@ -124,7 +126,7 @@ def runs_table(rows: list[RunRow], base: Path) -> str:
            "<th>wall time</th><th>finished</th></tr></thead><tbody>"]
     for r in rows:
         rel = Path(os.path.relpath(r.folder, base)).as_posix()
-        link = f"{rel}/report.html"
+        link = f"{rel}/{r.page}"
         thumb = f"<img class='thumb' src='{esc(rel)}/{esc(r.thumb)}' alt='{esc(r.scenario)}'>" if r.thumb else ""
         cls = "held" if r.success else "broken"
         wall = f"{r.wall_s:.1f} s" if r.wall_s is not None else ""

@@ -21,7 +21,6 @@ from typing import Any
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from dezniro.names import resolve
 
@@ -242,6 +241,8 @@ class TrajectoryLogger:
             out["qfrc_actuator"] = derived["qfrc_actuator"]
         for k, name in enumerate(self.site_names):
             out[f"pos/{name}"] = derived["site_pos"][:, k]
+            from scipy.spatial.transform import Rotation  # once per run, for the logs with a site's orientation
+
             xyzw = Rotation.from_matrix(derived["site_mat"][:, k].reshape(-1, 3, 3)).as_quat(canonical=True)
             out[f"quat/{name}"] = np.roll(xyzw, 1, axis=1)
         for k, name in enumerate(self.body_names):

@@ -3,27 +3,52 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import importlib
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from dezniro import scenario as _scenario
 from dezniro.scenario import Scenario
-from dezniro.tasks.arm import ArmTargetsTask
 from dezniro.tasks.base import ComputedTask, SimulatedTask, SimulationParams, SweepTask, Task
-from dezniro.tasks.drive import DriveTask
-from dezniro.tasks.drive_compare import DriveCompareTask
-from dezniro.tasks.example import HoldTask
-from dezniro.tasks.gain_sweep import GainSweepTask
-from dezniro.tasks.manipulate import ManipulateTask
-from dezniro.tasks.plan import PlanTask
-from dezniro.tasks.torque import TorqueTask
-from dezniro.tasks.torque_sweep import TorqueSweepTask
-from dezniro.tasks.velocity import VelocityTask
 
-TASKS: dict[str, Task[Any, Any]] = {
-    task.name: task for task in (ArmTargetsTask(), GainSweepTask(), PlanTask(), DriveTask(), DriveCompareTask(),
-                                 ManipulateTask(), VelocityTask(), TorqueTask(), TorqueSweepTask(), HoldTask())
+# Where each task lives: ``task = "<name>"`` → (module, class). A run imports its own task's module only (and
+# what that module needs: mink for IK, the planners' scipy), not every task's.
+WHERE: dict[str, tuple[str, str]] = {
+    "arm-targets": ("dezniro.tasks.arm", "ArmTargetsTask"),
+    "arm-gain-sweep": ("dezniro.tasks.gain_sweep", "GainSweepTask"),
+    "plan": ("dezniro.tasks.plan", "PlanTask"),
+    "drive": ("dezniro.tasks.drive", "DriveTask"),
+    "drive-compare": ("dezniro.tasks.drive_compare", "DriveCompareTask"),
+    "manipulate": ("dezniro.tasks.manipulate", "ManipulateTask"),
+    "velocity": ("dezniro.tasks.velocity", "VelocityTask"),
+    "torque": ("dezniro.tasks.torque", "TorqueTask"),
+    "torque-sweep": ("dezniro.tasks.torque_sweep", "TorqueSweepTask"),
+    "example-hold": ("dezniro.tasks.example", "HoldTask"),
 }
+
+
+class TaskRegistry(Mapping[str, Task[Any, Any]]):
+    """The tasks by name, each made (its module imported) the first time it is asked for: iterating gives the
+    names without importing anything."""
+
+    def __init__(self, where: Mapping[str, tuple[str, str]]) -> None:
+        self._where = dict(where)
+        self._made: dict[str, Task[Any, Any]] = {}
+
+    def __getitem__(self, name: str) -> Task[Any, Any]:
+        if name not in self._made:
+            module, cls = self._where[name]  # KeyError for a name that is no task, as a dict's
+            self._made[name] = getattr(importlib.import_module(module), cls)()
+        return self._made[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._where)
+
+    def __len__(self) -> int:
+        return len(self._where)
+
+
+TASKS = TaskRegistry(WHERE)
 
 
 def load(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario[Any]:
