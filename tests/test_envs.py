@@ -11,7 +11,8 @@ import pytest
 
 from dezniro import envs, runner
 from dezniro.scenario import scenario_files
-from dezniro.tasks import TASKS, load
+from dezniro.tasks import TASKS, load, task_of
+from dezniro.tasks.torque import TABLE_TIMESTEP_S
 from dezniro.tasks.base import HEADLESS
 
 SIMULATED = [n for n in sorted(scenario_files()) if envs.episode_scenario(load(n)) is not None]
@@ -53,12 +54,26 @@ def test_scripted_controller_through_the_environment_equals_run_scenario_to_the_
     ts, steps = envs.play_scripted(env)
     assert steps == env.task.built.episode.n_ticks
     arrays = env.task.built.logger.arrays()
-    runner.execute(load(name), Path(tmp_path), video=False)
+    sc = load(name)
+    runner.execute(task_of(sc).for_agent(sc), Path(tmp_path), video=False)  # what the environment steps
     ref = np.load(tmp_path / "trajectory.npz")
     for key in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl"):
         assert ref[key].tobytes() == arrays[key].tobytes(), key
     assert ts.reward == 1.0 and ts.discount == 1.0, "run-scenario succeeds, so the terminal reward is 1"
     assert env.task.metrics["max_target_error_m" if name == "arm-pid" else "duration_s"] is not None
+
+
+def test_an_agent_drives_a_torque_arms_seven_motors_every_physics_step():
+    """A torque scenario runs its law inside MuJoCo (switches and a feed-forward an agent could not use); its
+    environment is the same scenario on the Python law's seven motors, deciding every physics step, so that
+    every action is a bounded joint torque [N·m]."""
+    env = envs.load("table-wipe")
+    model = env.physics.model.ptr
+    assert load("table-wipe").params.force.law == "mujoco"
+    assert env.control_timestep() == pytest.approx(model.opt.timestep) == pytest.approx(TABLE_TIMESTEP_S)
+    arm = [model.actuator(f"left/{j}").id for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+    assert model.nu == len(env.task.built.episode.groups["left_arm"]) + 11 and model.actuator_ctrllimited.all()
+    np.testing.assert_array_equal(env.action_spec().maximum[arm], [50.0] * 4 + [15.0] * 3)
 
 
 def test_reward_follows_the_scenarios_criteria():

@@ -63,12 +63,16 @@ def test_filled_with_the_references_each_exercise_passes(tmp_path, capsys, scena
 
 
 def test_the_exercise_files_are_the_shipped_scenarios_with_a_controller():
-    """Nothing but ``[controllers]`` differs from the shipped file of the same name, so passing means the
-    scenario's own criteria."""
+    """Nothing but ``[controllers]`` differs from the shipped file of the same name (and, for a torque
+    controller of the student's, the law it needs: the seven motors of ``force.law = "python"``, deciding every
+    physics step), so passing means the scenario's own criteria."""
     for scenario in SCENARIOS:
         ours = tomllib.loads((EXAMPLES / scenario).read_text())
         shipped = tomllib.loads((SCENARIOS_DIR / Path(scenario).name).read_text())
         controllers = ours.pop("controllers")
+        if ours.get("task") == "torque":
+            assert ours["force"].pop("law") == "python" and ours.pop("control_dt_s") == 0.002
+            shipped.pop("control_dt_s")
         assert ours == shipped, scenario
         assert all((EXAMPLES / scenario).parent.joinpath(v.split(":")[0]).is_file() for v in controllers.values())
 

@@ -247,10 +247,10 @@ def test_a_bad_controllers_key_in_the_file_names_the_key(tmp_path):
         load(str(path))
 
 
-def _handed(tmp_path, shipped, group):
+def _handed(tmp_path, shipped, group, overrides=()):
     write(tmp_path, "faults.py", FAULTS)
     path = scenario_with(tmp_path, shipped, {group: "faults.py:Recorder"})
-    sc = load(str(path))
+    sc = load(str(path), overrides)
     built = build_run(task_of(sc), sc)
     controller = built.controller()
     built.episode.reset(sc.seed)
@@ -296,7 +296,7 @@ def test_the_velocity_task_hands_the_hand_pose_from_where_the_hand_is(tmp_path):
 def test_the_torque_and_sequence_tasks_hand_their_stages(tmp_path):
     """The wipe's arm gets the force stage of its file (phases and gains as written), its gripper the finger
     target; the brick pass's arms their step timelines (at rest at the start: where the arm is)."""
-    sc, built, task = _handed(tmp_path, "table-wipe", "left_arm")
+    sc, built, task = _handed(tmp_path, "table-wipe", "left_arm", ["force.law='python'"])  # the seven motors
     assert task.settings.phases == sc.params.force.phases and task.settings.gains == sc.params.force.gains
     assert task.settings.start_s > 0 and [a.kind for a in task.actuators] == ["motor"] * 7
     assert isinstance(task.reference(0.0), JointReference)

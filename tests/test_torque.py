@@ -283,10 +283,13 @@ def damping_eigenvalue(model, data, kd_rot_x):
     return float(np.linalg.eigvals(np.linalg.solve(full[np.ix_(dofs, dofs)], d)).real.max() * 0.002)
 
 
-def test_the_labs_omega_damping_is_unstable_at_500_hz_and_ours_is_not():
-    """Why table-wipe uses 30 N·m·s/rad about x where the lab's law says 120: at the wiping pose, 120 puts
-    the discrete damping's eigenvalue above 2 (table-wipe-lab-damping shows the motors chattering)."""
-    sc = load("table-wipe")
+def test_the_labs_omega_damping_chatters_held_in_python_and_holds_inside_mujoco():
+    """The lab's 120 N·m·s/rad about x: as a law computed in Python and held over each 2 ms step, the
+    discrete damping's eigenvalue at the wiping pose is above 2 (30 would be below 1) and the motors chatter
+    (table-wipe-lab-damping fails, as its file expects: why table-wipe uses 30); the same law run by MuJoCo
+    every step, whose implicitfast integrator takes its damping implicitly, wipes cleanly with the lab's 120."""
+    sc = load("table-wipe-lab-damping")
+    assert sc.params.force.law == "python" and sc.params.control_dt_s == 0.002
     setup = TorqueTask().build(sc)
     ep = setup.episode
     ep.reset(0)
@@ -295,8 +298,113 @@ def test_the_labs_omega_damping_is_unstable_at_500_hz_and_ours_is_not():
     ep.run_ticks(controller, int(7.0 / 0.002))  # mid-stroke
     assert setup.controllers["left_arm"].stage == "force"
     assert damping_eigenvalue(ep.model, ep.data, 120.0) > 2.0 > 1.0 > damping_eigenvalue(ep.model, ep.data, 30.0)
-    lab = run_task(TorqueTask(), load("table-wipe-lab-damping"), HEADLESS).metrics
+    lab = run_task(TorqueTask(), sc, HEADLESS).metrics
     assert lab["saturated_fraction"] > 0.2 and lab["sponge_tilt_max_deg"] > 20.0
+    native = run_task(TorqueTask(), load("table-wipe-lab-damping", ["force.law='mujoco'", "control_dt_s=0.01"]),
+                      HEADLESS).metrics
+    assert native["saturated_fraction"] < 0.01 and native["sponge_tilt_max_deg"] < 3.0
+    assert native["coverage_fraction"] > 0.9 and native["contact_fraction"] > 0.95
+
+
+def law_states(name, trials=60):
+    """The same scenario built with each law, and the states to compare them at: times in the servo stage
+    and in the force stage, joint angles and rates off the reference (so that some torques clamp)."""
+    built = {law: TorqueTask().build(load(name, [f"force.law={law!r}"])) for law in ("python", "mujoco")}
+    rng = np.random.default_rng(0)
+    force_s = built["python"].state.force_s
+    states = [(float(rng.uniform(0.0, force_s)) if k % 2 == 0 else force_s + 1e-3,
+               rng.normal(0.0, 0.02, 7), rng.normal(0.0, 0.3, 7)) for k in range(trials)]
+    return built, states
+
+
+@pytest.mark.parametrize("name", ["table-wipe", "wall-demolish"])
+def test_the_native_law_applies_the_python_laws_joint_torques(name):
+    """From the same states, the torque law as MuJoCo actuators and the Python law put the same torques on the
+    arm's joints (``qfrc_actuator`` after MuJoCo's own actuation: the motors' clip for one, the joints'
+    actuatorfrcrange for the other) to 1e-9 N·m, in the servo and in the force stage, clamped or not."""
+    built, states = law_states(name)
+    worst, clamped, free = 0.0, 0, 0
+    for t, dq, dqd in states:
+        torques = {}
+        for law, b in built.items():
+            model, data = b.episode.model, mujoco.MjData(b.episode.model)
+            arm = b.controllers["left_arm"]
+            arm.reset(model, data)
+            q_ref, qd_ref, _ = arm.reference(min(t, arm.force_s))
+            data.qpos[:] = arm_qpos(model, model.qpos0)
+            data.qpos[joint_qpos_indices(model, "left")] = q_ref + dq
+            data.qvel[joint_dof_indices(model, "left")] = qd_ref + dqd
+            data.time = t
+            mujoco.mj_forward(model, data)
+            data.ctrl[[model.actuator(a).id for a in b.episode.groups["left_arm"]]] = arm(data)
+            mujoco.mj_forward(model, data)
+            assert (arm.stage == "force") is (t >= arm.force_s)
+            torques[law] = data.qfrc_actuator[joint_dof_indices(model, "left")].copy()
+        worst = max(worst, float(np.abs(torques["mujoco"] - torques["python"]).max()))
+        limits = built["python"].state.torque_limits
+        at_limit = np.abs(torques["python"]) >= limits - 1e-9
+        clamped, free = clamped + bool(at_limit.any()), free + bool(not at_limit.any())
+    assert worst < 1e-9, worst
+    assert clamped >= 5 and free >= 5, (clamped, free)
+
+
+LAW_METRICS = {  # what each scenario compares between the laws, with the tolerance MuJoCo's difference allows
+    "table-wipe": {"coverage_fraction": 0.05, "normal_force_mean_N": 0.5, "contact_fraction": 0.02,
+                   "sponge_tilt_max_deg": 1.0, "phases_run": 0},
+    "table-wipe-no-omega": {"coverage_fraction": 0.05, "normal_force_mean_N": 0.5, "contact_fraction": 0.02,
+                            "sponge_tilt_max_deg": 2.0, "phases_run": 0},
+    "wall-demolish": {"release_speed_m_s": 0.03, "release_y_m": 0.03, "first_touch_height_m": 0.01,
+                      "wall_hit": 0, "released": 0},
+}
+
+
+@pytest.mark.parametrize("name", sorted(LAW_METRICS))
+def test_either_law_gives_the_same_verdict_and_metrics(name):
+    """Each scenario as shipped (MuJoCo's law, Python deciding every 10 ms) and with the Python law deciding
+    every physics step: the same verdict, and what the lab compares within the stated tolerances. (How many
+    bricks of the wall fall is chaotic near the lab's good throw: a few of the wall's 33 or most of them, from
+    a 0.2 % change of the release speed, whichever law; the wall's run compares the throw, and its verdict.)"""
+    native_sc = load(name)
+    python_sc = load(name, ["force.law='python'", "control_dt_s=0.002"])
+    native, python = (run_task(TorqueTask(), sc, HEADLESS) for sc in (native_sc, python_sc))
+    assert runner.judge(native_sc, native.metrics)[0] == runner.judge(python_sc, python.metrics)[0]
+    for metric, tolerance in LAW_METRICS[name].items():
+        a, b = native.metrics[metric], python.metrics[metric]
+        assert a == pytest.approx(b, abs=tolerance), (metric, a, b)
+
+
+def test_the_force_sweep_gives_the_same_verdicts_with_either_law():
+    """Each row of the lab's throwing table, thrown with either law: MuJoCo's verdict (misses, hits, hits the
+    top, knocks most) is the same, so the sweep's agreement with the lab is too."""
+    from dezniro.tasks.torque_sweep import TorqueSweepTask, row_scenario, throw_row
+
+    sweep = load("wall-force-sweep")
+    wall = load("wall-demolish").params.walls[0]
+    height, course = wall.rows * wall.brick_size_m[2], wall.brick_size_m[2]
+    assert isinstance(TorqueSweepTask.row_task, TorqueTask)
+    for row in sweep.params.rows:
+        base = row_scenario(sweep, row)
+        verdicts = set()
+        for law in (["force.law='python'", "control_dt_s=0.002"], []):
+            sc = load(str(base.source), [*row.set, *law])
+            m = run_task(TorqueTask(), sc, HEADLESS).record
+            verdicts.add(mujoco_verdict(throw_row(m, None), height, course))
+        assert len(verdicts) == 1, (row.label, verdicts)
+
+
+def test_a_controller_of_yours_needs_the_python_law(tmp_path):
+    """The native law's actuators are MuJoCo's: plugging a controller into the arm's group says which key to
+    change, in one line, before anything runs; with force.law = "python" it plugs in."""
+    from dezniro.errors import ScenarioError
+    from dezniro.tasks.base import build_run
+
+    mine = tmp_path / "mine.py"
+    mine.write_text("class Mine:\n    def reset(self, model, data, task): pass\n"
+                    "    def __call__(self, data): return [0.0] * 7\n")
+    with pytest.raises(ScenarioError, match=r"controllers\.left_arm'.*force\.law = \"python\""):
+        build_run(TorqueTask(), load("table-wipe", [f"controllers.left_arm='{mine}:Mine'"]))
+    built = build_run(TorqueTask(), load("table-wipe", [f"controllers.left_arm='{mine}:Mine'", "force.law='python'"]))
+    assert len(built.episode.groups["left_arm"]) == 7
 
 
 def test_the_logged_contact_count_is_the_simulations_even_asleep(wall_run):
@@ -311,21 +419,24 @@ def test_the_logged_contact_count_is_the_simulations_even_asleep(wall_run):
 
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_the_idle_arm_holds_on_its_position_servos(side):
-    """A torque scenario's force arm has torque motors and no MuJoCo gravity compensation; the other arm has
-    position servos with it, as Baxter runs each limb in its own mode."""
+    """A torque scenario's force arm has torque motors (with the Python law and no MuJoCo gravity
+    compensation; with MuJoCo's law, compensated by MuJoCo through its actuators, inside their joint limits);
+    the other arm has position servos with gravity compensation, as Baxter runs each limb in its own mode."""
     from dataclasses import replace
 
     from dezniro.control.groups import actuator_kind
     from dezniro.tasks.torque import build_world
 
-    sc = load("table-wipe")
-    _, model = build_world(sc.with_params(replace(sc.params, force=replace(sc.params.force, arm=side))))
-    other = "right" if side == "left" else "left"
-    for j in ("s0", "e1", "w2"):
-        assert actuator_kind(model, model.actuator(f"{side}/{j}").id) == "motor"
-        assert actuator_kind(model, model.actuator(f"{other}/{j}").id) == "position"
-    assert model.body_gravcomp[model.body(f"{side}/e1").id] == 0.0
-    assert model.body_gravcomp[model.body(f"{other}/e1").id] == 1.0
+    for law, compensated in (("python", 0.0), ("mujoco", 1.0)):
+        sc = load("table-wipe", [f"force.law={law!r}"])
+        _, model = build_world(sc.with_params(replace(sc.params, force=replace(sc.params.force, arm=side))))
+        other = "right" if side == "left" else "left"
+        for j in ("s0", "e1", "w2"):
+            assert actuator_kind(model, model.actuator(f"{side}/{j}").id) == "motor"
+            assert actuator_kind(model, model.actuator(f"{other}/{j}").id) == "position"
+        assert model.body_gravcomp[model.body(f"{side}/e1").id] == compensated
+        assert bool(model.jnt_actgravcomp[model.joint(f"{side}/e1").id]) is bool(compensated)
+        assert model.body_gravcomp[model.body(f"{other}/e1").id] == 1.0
 
 
 def test_a_hold_keeps_position_targets_and_pushes_back_on_torque_motors():

@@ -14,7 +14,17 @@
    so the hand does not brake while the fingers are still opening round the brick.
 3. **Hold**: after the last phase the servo holds the joints where they were then (brakes the arm).
 
-Commands are joint torques clipped to the motors' ranges (the metrics count clipped ticks from ``ctrl``).
+The angular terms hold the hand's commanded orientation at the force stage's start (``ForceStage.
+reference_quat``: the step timeline's reference there, by forward kinematics), known before the run.
+
+Two implementations of one law (``[force] law``): ``TorqueArm`` computes it in Python every control tick and
+commands joint torques clipped to the motors' ranges (``law = "python"``, the reference, and what a controller
+of the user's subclasses); ``NativeTorqueArm`` has MuJoCo compute it every physics step, in C, through the
+actuators ``dezniro.robots.actuators.add_torque_law`` adds (``law = "mujoco"``): Python only switches the
+stage's terms on and off, sets the feed-forward (the reference's inertia and PD terms, the Coriolis forces)
+and the phase's force at the control rate, and checks the phases' stops. From the same state both give the
+same joint torques (a test holds them to 1e-9 N·m, clamped or not); the native law holds its stiff terms
+between control ticks, so it may decide less often than every physics step.
 The gripper is driven by ``TorqueGripper``, which reads the arm's release flag.
 """
 
@@ -22,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -29,12 +40,13 @@ from numpy.typing import NDArray
 
 from dezniro.control.sequence import FINGER_OPEN_M, GripperSequence, Timeline
 from dezniro.kinematics.twist import rotation_vector
-from dezniro.robots.actuators import POSITION_KP, POSITION_KV
+from dezniro.robots.actuators import LAW_CART, LAW_DAMP, LAW_PD, LAW_PUSH, POSITION_KP, POSITION_KV
 from dezniro.robots.denir import ARM_JOINTS, joint_dof_indices, joint_qpos_indices
 
 Vec = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 MAX_FORCE_N = 200.0  # no key asks the hand for more: Baxter's arm lifts a few kilograms
+Law = Literal["mujoco", "python"]
 
 
 @dataclass(frozen=True)
@@ -72,7 +84,8 @@ class ForceStage:
     """What the force stage asks, as a torque task hands it to a controller of the user's: when it starts [s],
     its phases (each a force [N], a reference point [m] or None for where the phase starts, and its stop: past
     ``stop_y_m`` or after ``max_s``; ``release`` opens the gripper), how many times they repeat, the gains, whether
-    gravity is compensated, and the follow-through after a release [s]."""
+    gravity is compensated, the follow-through after a release [s], and the orientation (w, x, y, z) the
+    angular terms hold (None: the hand's own when the stage starts)."""
 
     start_s: float
     phases: tuple[ForcePhase, ...]
@@ -80,6 +93,7 @@ class ForceStage:
     gains: ForceGains
     compensate: bool
     follow_s: float
+    reference_quat: tuple[float, float, float, float] | None = None
 
 
 class TorqueArm:
@@ -93,6 +107,7 @@ class TorqueArm:
         self.force_s, self.phases, self.cycles = stage.start_s, stage.phases, stage.cycles
         self.follow_s = stage.follow_s
         self.gains, self.compensate = stage.gains, stage.compensate
+        self.reference_quat = stage.reference_quat
         self.kp = np.array([POSITION_KP[j] for j in ARM_JOINTS])
         self.kd = np.array([POSITION_KV[j] for j in ARM_JOINTS])
         self.released = False  # read by the gripper, which may run while another controller drives the arm
@@ -160,10 +175,13 @@ class TorqueArm:
         if self.stage == "servo":
             if data.time + 1e-9 < self.force_s:
                 q, qd, qdd = self.reference(data.time)
-                return self._clip(self._servo(data, q, qd, qdd))
+                return self.servo_command(data, q, qd, qdd)
             self.stage = "force"
-            mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
-            self._quat_ref = self._quat.copy()
+            if self.reference_quat is not None:
+                self._quat_ref = np.array(self.reference_quat, dtype=float)
+            else:
+                mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
+                self._quat_ref = self._quat.copy()
             self._start_phase(data, data.site_xpos[self.site])
         if self.stage == "force":
             p = data.site_xpos[self.site]
@@ -179,15 +197,23 @@ class TorqueArm:
                     break
                 self._start_phase(data, p)
             else:
-                return self._clip(self._force(data, p))
+                return self.force_command(data, p)
         if self.stage == "follow":  # after a release: no phase force, the PD alone, while the fingers open
             assert self.released_s is not None
             if data.time - self.released_s < self.follow_s - 1e-9:
-                return self._clip(self._force(data, data.site_xpos[self.site], push=False))
+                return self.force_command(data, data.site_xpos[self.site], push=False)
             self.stage = "hold"
             self._q_hold = data.qpos[self.qadr].copy()
         assert self._q_hold is not None
-        return self._clip(self._servo(data, self._q_hold, self._zero, self._zero))
+        return self.servo_command(data, self._q_hold, self._zero, self._zero)
+
+    def servo_command(self, data: mujoco.MjData, q_ref: Vec, qd_ref: Vec, qdd_ref: Vec) -> Vec:
+        """The command that servoes the joints to the reference (the law's stage 1, and the hold)."""
+        return self._clip(self._servo(data, q_ref, qd_ref, qdd_ref))
+
+    def force_command(self, data: mujoco.MjData, p: Vec, push: bool = True) -> Vec:
+        """The command of the force stage at hand position ``p`` (``push``: with the phase's force)."""
+        return self._clip(self._force(data, p, push))
 
     def _force(self, data: mujoco.MjData, p: Vec, push: bool = True) -> Vec:
         """The lab's τ = Jᵀ [F; M] with the Cartesian PD, plus bias and joint damping. The wrench's six numbers
@@ -210,6 +236,49 @@ class TorqueArm:
     def joint_torque(self, jacobian: Vec, wrench: Vec) -> Vec:
         """The joint torques for the hand's wrench (``joint_torque``, the module's function)."""
         return joint_torque(jacobian, wrench)
+
+
+class NativeTorqueArm(TorqueArm):
+    """The same law run by MuJoCo (``law = "mujoco"``): the arm's group is its seven motors (their command,
+    the feed-forward torque [N·m]) and the law's actuators (``add_torque_law``; ``LAW_ACTUATORS`` in order:
+    the joint PD's and the joint damping's switches, the Cartesian PD's switches, the hand's force [N])."""
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        super().reset(model, data)
+        n = len(ARM_JOINTS)
+        self._out = np.zeros(n + len(LAW_PD) + len(LAW_DAMP) + len(LAW_CART) + len(LAW_PUSH))
+        self._ff = slice(0, n)
+        self._pd = slice(n, n + len(LAW_PD))
+        self._damp = slice(self._pd.stop, self._pd.stop + len(LAW_DAMP))
+        self._cart = slice(self._damp.stop, self._damp.stop + len(LAW_CART))
+        self._push = slice(self._cart.stop, self._cart.stop + len(LAW_PUSH))
+        self._kp_ref = np.array(self.gains.kp_n_m, dtype=float)
+
+    def _coriolis(self, data: mujoco.MjData) -> Vec:
+        """What MuJoCo's gravity compensation leaves of the bias forces (Coriolis, the fingers' weight)."""
+        if not self.compensate:
+            return self._zero
+        return data.qfrc_bias[self.dofs] - data.qfrc_gravcomp[self.dofs]
+
+    def servo_command(self, data: mujoco.MjData, q_ref: Vec, qd_ref: Vec, qdd_ref: Vec) -> Vec:
+        self._qacc[:] = 0.0
+        self._qacc[self.dofs] = qdd_ref
+        mujoco.mj_mulM(self.model, data, self._tau, self._qacc)
+        out = self._out
+        out[self._ff] = self._coriolis(data) + self._tau[self.dofs] + self.kp * q_ref + self.kd * qd_ref
+        out[self._pd] = 1.0  # with the feed-forward: kp (q_ref − q) + kv (q̇_ref − q̇), in MuJoCo every step
+        out[self._damp] = out[self._cart] = out[self._push] = 0.0
+        return out
+
+    def force_command(self, data: mujoco.MjData, p: Vec, push: bool = True) -> Vec:
+        assert self._ref is not None
+        out = self._out
+        out[self._ff] = self._coriolis(data)
+        out[self._pd] = 0.0
+        out[self._damp] = out[self._cart] = 1.0
+        force = self._forces[self.k % len(self.phases)] if push else (0.0, 0.0, 0.0)
+        out[self._push] = np.asarray(force) + self._kp_ref * self._ref  # the reference frame is at the origin
+        return out
 
 
 def joint_torque(jacobian: Vec, wrench: Vec) -> Vec:

@@ -89,11 +89,13 @@ class Handout:
     """What a task gives a group's controller besides the model: its reference as a function of time [s],
     the file's settings of the task's own controller of that group (a typed section: the arm's
     ``ControllerConfig``, the velocity task's ``VelocityControllerConfig``, a torque task's ``ForceStage``),
-    and the posture target [rad] of a velocity task's posture term."""
+    the posture target [rad] of a velocity task's posture term, and why no controller of the user's may take
+    the group's place (None: one may; e.g. a torque law that MuJoCo runs in the group's own actuators)."""
 
     reference: Callable[[float], Any]
     settings: Any = None
     posture: Vec | None = None
+    refuse: str | None = None
 
 
 @dataclass(frozen=True)
@@ -313,6 +315,9 @@ def plug(groups: Mapping[str, tuple[str, ...]], controllers: Mapping[str, Any], 
     for group, value in wanted.items():
         if group not in groups:
             raise ScenarioError(f"{where(group)}: no such actuator group; valid: {', '.join(groups)}")
+        refused = handouts[group].refuse if group in handouts else None
+        if refused is not None:
+            raise ScenarioError(f"{where(group)}: {refused}")
         if isinstance(value, str) and value == HOLD:
             out.pop(group, None)
             continue

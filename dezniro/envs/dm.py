@@ -11,7 +11,9 @@
   the very sequence of ``Episode.step`` (the environment writes no state itself),
   so a scripted controller driven through the environment gives the trajectory of ``run-scenario`` to the
   bit (a test checks it);
-- action spec: every actuator, in id order, within its control range, named ``<group>/<actuator>``;
+- action spec: every actuator, in id order, within its control range, named ``<group>/<actuator>``, of the
+  scenario as an agent drives it (``SimulatedTask.for_agent``: a torque scenario's arm on the seven motors of
+  its Python law, deciding every physics step, where MuJoCo's own law would take switches and feed-forward);
 - observations: each actuator group's joint positions and velocities, and the position of every site the
   task logs (``site/<name>``);
 - reward: sparse, at the last step: 1.0 if every success criterion of the scenario holds on the metrics
@@ -157,6 +159,7 @@ def make(scenario: Scenario[Any], seed: int | None = None) -> control.Environmen
     if found is None:
         raise ScenarioError(f"{scenario.source}: task '{scenario.common.task}' does not simulate: no environment")
     task, scenario = found
+    scenario = task.for_agent(scenario)  # an agent's actions reach actuators a policy can drive
     built = build_run(task, scenario)
     if isinstance(built, Ended):
         raise ScenarioError(f"{scenario.source}: nothing to step: {built.measured.hint}")

@@ -201,6 +201,12 @@ class SimulatedTask(Task[P, M], Generic[P, S, M]):
     def measure(self, params: P, state: S, log: Arrays, baselines: Sequence[RowRun] = ()) -> Measured[M]:
         """The metrics from the logged arrays (pure: it writes into nothing it is given)."""
 
+    def for_agent(self, scenario: Scenario[P]) -> Scenario[P]:
+        """The scenario an agent steps through an environment, whose every action is an actuator's command:
+        the scenario itself, unless the task's own controller runs partly inside MuJoCo (a torque law in
+        actuators of its own), whose version with the actuators an agent can drive is given instead."""
+        return scenario
+
 
 class ComputedTask(Task[P, M], Generic[P, S, M]):
     """A task without physics (a planner): the same shape without an episode."""

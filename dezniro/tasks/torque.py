@@ -11,6 +11,7 @@ motors' saturated ticks and the arm–arm, arm–table and arm–wall contacts. 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -22,14 +23,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
-from dezniro.control.force import ForceGains, ForcePhase, ForceStage, TorqueArm, TorqueGripper
+from dezniro.control.force import ForceGains, ForcePhase, ForceStage, Law, NativeTorqueArm, TorqueArm, TorqueGripper
 from dezniro.control.plugin import GripperReference, Handout, JointReference
 from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, StepConfig, plan_sequence
 from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics.record import MetricsRecord, family
 from dezniro.names import compile_spec, subtree_geoms
-from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_qpos, joint_qpos_indices
+from dezniro.robots.actuators import LAW_ACTUATORS, PEAK_TORQUE_NM, TorqueLawModel, add_torque_law
+from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_qpos, joint_dof_indices, joint_qpos_indices
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
 from dezniro.scenes.objects import (
@@ -59,14 +61,17 @@ Side = Literal["left", "right"]
 GRIPPER_OPENING_M = 2 * FINGER_OPEN_M  # the pads' widest gap [m]
 TABLE_HALF_M = (0.4, 0.8)  # the table top's half sizes (assets/scenes/table.xml), about its centre
 TABLE_CENTRE_XY_M = (0.75, 0.0)
+TABLE_TIMESTEP_S = 0.002  # assets/scenes/table.xml's <option timestep>
 WALL_SETTLE_S = 0.5  # a dry-stacked wall sinks ~2 mm into its soft contacts in the first 0.1 s, then stands
 
 
 @dataclass(frozen=True)
 class ForceConfig:
-    """The arm that moves, its force phases (repeated ``cycles`` times), the force law's gains, and whether its
-    torques compensate gravity. The lab: ``[physics] gravity_m_s2 = 0.01`` and no compensation (τ_g dropped);
-    beyond the lab: full gravity with MuJoCo's bias forces b(q, q̇) added to every torque command."""
+    """The arm that moves, its force phases (repeated ``cycles`` times), the force law's gains, whether its
+    torques compensate gravity, and who computes the law (``law``: ``mujoco``, MuJoCo's actuators every physics
+    step; ``python``, ``dezniro.control.force.TorqueArm`` every control tick, through the seven motors, as a
+    controller of the user's does). The lab: ``[physics] gravity_m_s2 = 0.01`` and no compensation (τ_g
+    dropped); beyond the lab: full gravity with MuJoCo's bias forces b(q, q̇) added to every torque."""
 
     phases: tuple[ForcePhase, ...] = field(metadata={"min_len": 1})
     compensate: bool = True
@@ -74,6 +79,7 @@ class ForceConfig:
     cycles: int = field(default=1, metadata={"min": 1, "max": 100})
     gains: ForceGains = ForceGains()
     follow_s: float = field(default=0.1, metadata={"min": 0.0, "max": 2.0, "unit": "s"})  # after a release
+    law: Law = "mujoco"
 
 
 @dataclass(frozen=True)
@@ -119,12 +125,34 @@ class TorqueParams(SimulationParams):
         return ObjectsConfig(bricks=self.bricks, walls=self.walls, sponges=self.sponges)
 
 
-def build_world(scenario: Scenario[TorqueParams]) -> tuple[table.World, mujoco.MjModel]:
-    """The table with DE NIRO (the force arm on its torque motors, the other holding on its position servos)
-    and the objects, compiled with the file's ``[physics]`` (a resting wall sleeps until the brick comes)."""
+def build_world(scenario: Scenario[TorqueParams],
+                reference_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
+                ) -> tuple[table.World, mujoco.MjModel]:
+    """The table with DE NIRO (the force arm on its torque motors, with the law's actuators when MuJoCo runs
+    it, holding ``reference_quat``; the other arm on its position servos) and the objects, compiled with the
+    file's ``[physics]`` (a resting wall sleeps until the brick comes)."""
     p = scenario.params
     world = table.build(DenirConfig.one_arm(p.force.arm, "torque"), p.objects())
+    if p.force.law == "mujoco":
+        g = p.force.gains
+        law = TorqueLawModel(kp=(*g.kp_n_m, *g.kp_rot_nm_rad), kd=(*g.kd_n_s_m, *g.kd_rot_nm_s_rad),
+                             joint_kd=g.joint_kd, reference_quat=reference_quat, compensate=p.force.compensate)
+        add_torque_law(world.spec, p.force.arm, law)
+        world.groups[f"{p.force.arm}_arm"] += tuple(f"{p.force.arm}/{a}" for a in LAW_ACTUATORS)
     return world, compile_checked(world.spec, scenario, p.control_dt_s)
+
+
+def commanded_orientation(robot: mujoco.MjModel, side: str,
+                          q_arm: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """The hand's orientation (w, x, y, z) at the arm's joint angles ``q_arm`` [rad], by forward kinematics."""
+    data = mujoco.MjData(robot)
+    data.qpos[:] = arm_qpos(robot, robot.qpos0)
+    data.qpos[joint_qpos_indices(robot, side)] = q_arm
+    mujoco.mj_kinematics(robot, data)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, data.site(f"{side}/tcp").xmat)
+    w, x, y, z = quat.tolist()
+    return w, x, y, z
 
 
 def ik_model() -> mujoco.MjModel:
@@ -214,11 +242,11 @@ class TorqueMetrics(MetricsRecord):
 
 @dataclass(frozen=True)
 class TorqueState:
-    """What the measurement needs of the build: when the force stage starts [s], the force arm's motor ids and
+    """What the measurement needs of the build: when the force stage starts [s], the force arm's joint dofs and
     torque limits [N·m], its first finger's actuator, and the thrown object's first dof (or -1)."""
 
     force_s: float
-    arm_actuators: tuple[int, ...]
+    arm_dofs: tuple[int, ...]
     torque_limits: NDArray[np.float64]
     finger_actuator: int
     thrown_dof: int
@@ -290,18 +318,25 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         """
         p = scenario.params
         side = p.force.arm
-        world, model = build_world(scenario)
-        q_start = arm_qpos(model, model.qpos0)
         robot = ik_model()
         timelines, t_end, _ = plan_sequence(robot, arm_qpos(robot, robot.qpos0), p.steps)
         force_s = t_end + p.force_delay_s
+        q_robot = arm_qpos(robot, robot.qpos0)[joint_qpos_indices(robot, side)].copy()
+        at_force = ArmSequence(side, timelines[side], q_robot).reference(force_s)[0]
+        reference_quat = commanded_orientation(robot, side, at_force)
+        world, model = build_world(scenario, reference_quat)
+        q_start = arm_qpos(model, model.qpos0)
         stage = ForceStage(force_s, p.force.phases, p.force.cycles, p.force.gains, p.force.compensate,
-                           p.force.follow_s)
+                           p.force.follow_s, reference_quat)
         servo = ArmSequence(side, timelines[side], q_start[joint_qpos_indices(model, side)].copy())
-        arm = TorqueArm(side, servo.reference, stage)
+        arm = (NativeTorqueArm if p.force.law == "mujoco" else TorqueArm)(side, servo.reference, stage)
         fingers = TorqueGripper(timelines[side], arm)
         controllers: dict[str, Controller] = {f"{side}_arm": arm, f"{side}_gripper": fingers}
-        handouts = {f"{side}_arm": Handout(reference=lambda t: JointReference(*arm.reference(t)), settings=stage),
+        native = None if p.force.law == "python" else (
+            "with force.law = \"mujoco\" MuJoCo runs the torque law in the arm's actuators; a controller of "
+            "yours drives the seven motors of force.law = \"python\" (set it in the file)")
+        handouts = {f"{side}_arm": Handout(reference=lambda t: JointReference(*arm.reference(t)), settings=stage,
+                                           refuse=native),
                     f"{side}_gripper": Handout(reference=lambda t: GripperReference(fingers.sequence.target(t)))}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
         both_arms = watch["arm_table"][0]
@@ -329,13 +364,13 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
 
         other = "right" if side == "left" else "left"
         logger = TrajectoryLogger(sites=(f"{side}/tcp", f"{other}/tcp"), bodies=tuple(bodies), watch_contacts=watch,
-                                  contact_forces=p.wipe is not None, contact_positions=positions)
+                                  contact_forces=p.wipe is not None, contact_positions=positions,
+                                  actuator_forces=True)  # the joint torques applied, whoever computed them
         episode = Episode(model, mujoco.MjData(model), p.duration_s, p.control_dt_s, initial_state, [logger],
                           changes=world.changes, groups=world.groups)
-        acts = tuple(model.actuator(f"{side}/{j}").id for j in ARM_JOINTS)
         state = TorqueState(
-            force_s=force_s, arm_actuators=acts,
-            torque_limits=np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1),
+            force_s=force_s, arm_dofs=tuple(joint_dof_indices(model, side)),
+            torque_limits=np.array([PEAK_TORQUE_NM[j] for j in ARM_JOINTS]),
             finger_actuator=model.actuator(f"{side}/finger_left").id,
             thrown_dof=int(model.jnt_dofadr[model.joint(p.throw.object).id]) if p.throw is not None else -1)
         return Built(world.spec, episode, controllers, logger, state, handouts=handouts)
@@ -348,8 +383,8 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         other = "right" if side == "left" else "left"
         t = arrays["time"]
         force_s = state.force_s
-        ctrl = arrays["ctrl"][:, list(state.arm_actuators)]
-        saturated = np.any(np.abs(ctrl) >= state.torque_limits - 1e-9, axis=1)
+        torque = arrays["qfrc_actuator"][:, list(state.arm_dofs)]  # each tick's first step, as applied (clamped)
+        saturated = np.any(np.abs(torque) >= state.torque_limits - 1e-9, axis=1)
         other_tcp = arrays[f"pos/{other}/tcp"]
         grip = arrays["ctrl"][:, state.finger_actuator]
         after = t >= force_s - 1e-9  # from the force stage's start to the run's end
@@ -369,10 +404,20 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
             phases_run=phases_run,
             other_arm_drift_m=float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
             duration_s=round(float(t[-1]), 9),
-            peak_torque_Nm={j: float(np.abs(ctrl[:, k]).max()) for k, j in enumerate(ARM_JOINTS)},
+            peak_torque_Nm={j: float(np.abs(torque[:, k]).max()) for k, j in enumerate(ARM_JOINTS)},
             throw=_throw_metrics(p, state.thrown_dof, arrays, release_k) if p.throw is not None else None,
             wipe=_wipe_metrics(p, arrays, pushing) if p.wipe is not None else None,
         ))
+
+    def for_agent(self, scenario: Scenario[TorqueParams]) -> Scenario[TorqueParams]:
+        """An agent drives the arm's seven motors, as a controller of the user's does: the Python law's
+        actuators, deciding every physics step (MuJoCo's law has switches and a feed-forward instead)."""
+        p = scenario.params
+        if p.force.law == "python":
+            return scenario
+        step_s = p.physics.timestep_s if p.physics.timestep_s is not None else TABLE_TIMESTEP_S
+        return scenario.with_params(dataclasses.replace(
+            p, force=dataclasses.replace(p.force, law="python"), control_dt_s=step_s))
 
     def summary(self, params: TorqueParams, metrics: TorqueMetrics) -> str:
         m = metrics
