@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true",
                         help="replace the previous run in an existing output folder (its files are removed first)")
     parser.add_argument("--no-video", action="store_true", help="do not render a video")
+    parser.add_argument("--outputs", choices=("full", "lean"), default="full",
+                        help="what the run writes: full (default) everything; lean only metrics.json and run.json "
+                             "(no video, trajectory, model, plots or report: for scripts that read the verdict)")
     parser.add_argument("--seed", type=int, help="override the scenario's seed")
     parser.add_argument("--duration", type=float, help="override duration_s [s]")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -223,13 +226,14 @@ def _main(argv: Sequence[str] | None) -> int:
     live = None
     try:
         sc = tasks.load(args.scenario, overrides_from(args))
-        prepared = runner.preflight(sc, video=not args.no_video)  # built once: checked, then run
+        video = not args.no_video and args.outputs == "full"
+        prepared = runner.preflight(sc, video=video)  # built once: checked, then run
         if args.view:
             live = live_view(sc, args)
         out = runner.prepare_out_dir(args.out, args.force, sc.name, clear=args.force)
         try:
-            report = runner.execute(sc, out.path, video=not args.no_video, progress=progress, jobs=args.jobs,
-                                    live=live, prepared=prepared)
+            report = runner.execute(sc, out.path, video=video, progress=progress, jobs=args.jobs,
+                                    live=live, prepared=prepared, outputs=args.outputs)
         except KeyboardInterrupt:  # outside the task's run (which execute records itself): say so in the folder
             runner.record_interrupted(sc, out.path)
             progress.done()

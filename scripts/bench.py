@@ -139,6 +139,122 @@ def bench_controller_cost(name: str) -> dict[str, float]:
     return {"controller_us_per_tick": c * 1e6, "physics_step_us": p * 1e6, "ratio": c / p}
 
 
+RUN_SCENARIO = [sys.executable, "-c", "import sys; from dezniro.commands import run_scenario; sys.exit(run_scenario())"]
+
+
+def _timed(args: Sequence[str], repeats: int = 2) -> float:
+    """The best wall time [s] of a command, start to exit (a fresh interpreter each time)."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(list(args), check=False, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def physics_floor_s(folder: Path, repeats: int = 3) -> float:
+    """The physics floor of a run [s]: bare ``mj_step`` on its saved ``scene.mjb``, from its first logged
+    state, with its logged controls (``ctrl`` per control tick, held for the tick's substeps), best of
+    ``repeats``; nothing else (no controller, no logger, no writing)."""
+    model = mujoco.MjModel.from_binary_path(str(folder / "scene.mjb"))
+    with np.load(folder / "trajectory.npz") as npz:
+        qpos, qvel, ctrl, t = npz["qpos"], npz["qvel"], npz["ctrl"], npz["time"]
+    substeps = max(1, round(float(t[1] - t[0]) / model.opt.timestep)) if len(t) > 1 else 1
+    rows = list(ctrl[: len(t) - 1])
+    data = mujoco.MjData(model)
+    best = math.inf
+    for _ in range(repeats):
+        mujoco.mj_resetData(model, data)
+        data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
+        step = mujoco.mj_step
+        t0 = time.perf_counter()
+        for row in rows:
+            data.ctrl[:] = row
+            step(model, data, substeps)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_floors(prefix: str = "") -> dict[str, Any]:
+    """Every simulating scenario's whole headless run (``run-scenario NAME --no-video`` in a fresh process,
+    start to exit, plots and report included) against its physics floor (``physics_floor_s`` on the run's own
+    saved model and controls); the per-process fixed cost (``--help``, ``--list``, importing the runner); and the
+    torque law's Python cost per physics step."""
+    out: dict[str, Any] = {"fixed": {
+        "help_s": _timed([*RUN_SCENARIO, "--help"], 3), "list_s": _timed([*RUN_SCENARIO, "--list"], 3),
+        "import_runner_s": _timed([sys.executable, "-c", "import dezniro.runner, dezniro.tasks"], 3)}}
+    root = Path(tempfile.mkdtemp(prefix="dezniro-bench-floor-"))
+    try:
+        runs: dict[str, dict[str, float]] = {}
+        for name, path in scenario_files().items():
+            if not name.startswith(prefix):
+                continue
+            sc = load(name)
+            task = task_of(sc)
+            if simulated(sc) is None or task.name.endswith(("sweep", "compare")):
+                continue  # no physics, or many runs in one (their rows are the scenarios measured here)
+            folder = root / name
+            whole = _timed([*RUN_SCENARIO, name, "--no-video", "--out", str(folder), "--force"])
+            if not (folder / "scene.mjb").is_file():
+                runs[name] = {"whole_s": whole, "skipped": 1.0}
+                continue
+            floor = physics_floor_s(folder)
+            runs[name] = {"sim_s": sc.params.duration_s, "whole_s": whole, "floor_s": floor,
+                          "ratio": whole / floor, "budget_s": (1.5 if task.name == "torque" else 2.0) * floor + 1.0}
+        out["runs"] = runs
+        out["torque_law"] = {name: bench_torque_cost(name) for name in ("wall-demolish", "table-wipe")
+                             if name.startswith(prefix) or not prefix}
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    return out
+
+
+def bench_torque_cost(name: str) -> dict[str, float]:
+    """The torque arm controller's Python cost per physics step: its call per control tick, divided by the
+    tick's physics steps, against one physics step of the same model, timed on the states of one run."""
+    sc, setup = _fresh(name)
+    ep, controller = setup.episode, setup.controller()
+    ep.reset(sc.seed)
+    controller.reset(ep.model, ep.data)
+    arm = controller.controllers[f"{sc.params.force.arm}_arm"]  # type: ignore[attr-defined]
+    m, d = ep.model, ep.data
+    scratch = mujoco.MjData(m)
+    calls, steps = [], []
+    for _ in range(ep.n_ticks):
+        t0 = time.perf_counter()
+        arm(d)
+        calls.append(time.perf_counter() - t0)
+        ep.apply(controller(d))
+        mujoco.mj_copyData(scratch, m, d)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, scratch)
+        steps.append(time.perf_counter() - t0)
+        ep.integrate()
+    per_step = statistics.median(calls) / ep.substeps
+    step = statistics.median(steps)
+    return {"law": sc.params.force.law, "control_dt_s": sc.params.control_dt_s, "substeps": ep.substeps,
+            "controller_us_per_physics_step": per_step * 1e6, "physics_step_us": step * 1e6,
+            "ratio": per_step / step}
+
+
+def print_floors(r: dict[str, Any]) -> None:
+    f = r["fixed"]
+    print(f"\nfixed cost of a process: run-scenario --help {f['help_s']:.2f} s, --list {f['list_s']:.2f} s, "
+          f"importing the runner and the task registry {f['import_runner_s']:.2f} s")
+    print("\n| scenario (simulated s) | whole run, headless [s] | physics floor [s] | ratio | budget [s] | |")
+    print("|---|---|---|---|---|---|")
+    for name, x in r["runs"].items():
+        if "floor_s" not in x:
+            continue
+        ok = "within" if x["whole_s"] <= x["budget_s"] else "OVER"
+        print(f"| {name} ({x['sim_s']:.0f}) | {x['whole_s']:.2f} | {x['floor_s']:.2f} | {x['ratio']:.1f}x | "
+              f"{x['budget_s']:.2f} | {ok} |")
+    for name, c in r.get("torque_law", {}).items():
+        print(f"\ntorque law of {name} ({c['law']}, deciding every {c['control_dt_s'] * 1e3:.0f} ms): "
+              f"{c['controller_us_per_physics_step']:.1f} µs of Python per physics step against a "
+              f"{c['physics_step_us']:.1f} µs step: {c['ratio']:.2f}x (target ≤ 0.2x)")
+
+
 def bench_realtime(prefix: str = "") -> dict[str, dict[str, float]]:
     """Sim seconds per wall second of every scenario that simulates (whose name starts with ``prefix``),
     headless (planning included for drive)."""
@@ -166,7 +282,8 @@ def bench_wall_sizes(rows: Sequence[int] = (2, 4, 8, 16)) -> dict[str, dict[str,
     out: dict[str, dict[str, float]] = {}
     for r in rows:
         sc = load("wall-demolish", [f"walls.0.rows={r}"])
-        task = task_of(sc)
+        task = simulated(sc)
+        assert task is not None
         t0 = time.perf_counter()
         result = run_task(task, sc, ALL_CORES)
         ours = time.perf_counter() - t0
@@ -368,18 +485,21 @@ def bench_sweeps(runs: int = 200, name: str = "arm-pid") -> dict[str, Any]:
         for _ in range(n):
             run_task(task, sc, HEADLESS)
         run = (time.perf_counter() - t0) / n
-        t0 = time.perf_counter()
-        for k in range(n):
-            d = root / f"one-{k}"
-            d.mkdir()
-            execute(sc, d, video=False, index=False)
-        executed = (time.perf_counter() - t0) / n
+        executed = {}
+        for outputs in ("lean", "full"):
+            t0 = time.perf_counter()
+            for k in range(n):
+                d = root / f"one-{outputs}-{k}"
+                d.mkdir()
+                execute(sc, d, video=False, index=False, outputs=outputs)  # type: ignore[arg-type]
+            executed[outputs] = (time.perf_counter() - t0) / n
         t0 = time.perf_counter()
         for _ in range(3):
             subprocess.run([sys.executable, "-c", "import dezniro.campaign.sweep, dezniro.tasks"], check=True)
         start = (time.perf_counter() - t0) / 3
         out["per_run"] = {"process_start_s": start, "model_build_s": build, "simulate_and_measure_s": run - build,
-                          "write_folder_s": executed - run, "total_s": executed}
+                          "write_folder_s": executed["lean"] - run, "write_full_folder_s": executed["full"] - run,
+                          "total_s": executed["lean"]}
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return out
@@ -441,7 +561,8 @@ def print_sweeps(r: dict[str, Any]) -> None:
     p = r["per_run"]
     print(f"\nper run: worker process start {p['process_start_s']:.2f} s (once per worker, not per run), model "
           f"build {p['model_build_s']:.3f} s, simulate and measure {p['simulate_and_measure_s']:.3f} s, write the "
-          f"folder {p['write_folder_s']:.3f} s: {p['total_s']:.3f} s a run in all")
+          f"lean folder {p['write_folder_s']:.3f} s (a full one: {p.get('write_full_folder_s', math.nan):.3f} s): "
+          f"{p['total_s']:.3f} s a run in all")
 
 
 def print_drives(loop_section: dict[str, float], realtime: dict[str, dict[str, float]]) -> None:
@@ -482,9 +603,14 @@ def update_sections(out: Path, **sections: Any) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results.json"))
-    parser.add_argument("--only", choices=("sweeps", "campaign", "drives", "planning", "interact"),
+    parser.add_argument("--only", choices=("sweeps", "campaign", "drives", "planning", "interact", "floors"),
                         help="run one section alone, print it and update that section of --out")
     args = parser.parse_args()
+    if args.only == "floors":
+        section = bench_floors()
+        update_sections(args.out, floors=section)
+        print_floors(section)
+        return 0
     if args.only == "sweeps":
         section = bench_sweeps()
         update_sections(args.out, sweeps=section)
@@ -502,7 +628,7 @@ def main() -> int:
         return 0
     if args.only == "interact":  # the velocity and torque scenarios, their controllers, the wall's sizes
         previous = json.loads(args.out.read_text()) if args.out.is_file() else {}
-        sections = {"controller_pinv": bench_controller_cost("velocity-elbow-avoid"),
+        sections: dict[str, Any] = {"controller_pinv": bench_controller_cost("velocity-elbow-avoid"),
                     "controller_pinv_circle": bench_controller_cost("velocity-circle"),
                     "controller_mink": bench_controller_cost("velocity-circle-mink")}
         realtime = {**bench_realtime("velocity-"), **bench_realtime("table-wipe"), **bench_realtime("wall-")}
@@ -518,7 +644,7 @@ def main() -> int:
                         realtime={**previous.get("realtime", {}), **realtime})
         print_drives(loop_section, realtime)
         return 0
-    results = {
+    results: dict[str, Any] = {
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
                    f"MuJoCo {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
         "step_loop_arm_pid": bench_step_loop("arm-pid"),
@@ -538,6 +664,7 @@ def main() -> int:
         "video_brick_pass": bench_video("brick-pass"),
         "sweeps": bench_sweeps(),
         "campaign": bench_campaign(),
+        "floors": bench_floors(),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(args.out, results)
@@ -582,6 +709,7 @@ def main() -> int:
     print_planning(results["planning"])
     print_sweeps(results["sweeps"])
     print_campaign(results["campaign"])
+    print_floors(results["floors"])
     return 0
 
 

@@ -89,6 +89,19 @@ def test_outputs_of_a_headless_run(tmp_path):
     assert not list(out.glob(".*partial*"))
 
 
+def test_a_lean_run_writes_its_verdict_and_record_only(tmp_path):
+    """``--outputs lean``: metrics.json and run.json, the same metrics as a full run, nothing else (the
+    exit code is the verdict's)."""
+    lean, full = tmp_path / "lean", tmp_path / "full"
+    assert cli.main(["arm-pid", "--out", str(lean), "--outputs", "lean"]) == 0
+    assert cli.main(["arm-pid", "--out", str(full), "--no-video"]) == 0
+    assert {p.name for p in lean.iterdir()} == {"metrics.json", "run.json"}
+    assert json.loads((lean / "run.json").read_text())["outputs"] == "lean"
+    strip = lambda m: {k: v for k, v in m.items() if not k.endswith("_wall_s")}  # noqa: E731
+    assert strip(json.loads((lean / "metrics.json").read_text())) == strip(
+        json.loads((full / "metrics.json").read_text()))
+
+
 def test_scene_xml_reloads_as_the_model_that_ran(tmp_path):
     import mujoco
 
