@@ -117,7 +117,7 @@ def test_a_sweep_of_the_users_files_on_a_node_without_them_brings_every_run_back
     (user / "my-arm.toml").write_text((SCENARIOS_DIR / "arm-pid.toml").read_text() +
                                       '\n[controllers]\narm = "my_pid.py:MyPid"\n')
     out = hidden / "sweep"
-    done = sweep(address, env, str(user / "my-arm.toml"), "--seeds", "0..3", "--out", str(out))
+    done = sweep(address, env, str(user / "my-arm.toml"), "--seeds", "0..3", "--out", str(out), "--outputs", "full")
     assert done.returncode == 0, done.stderr
     for k in range(4):
         run = out / f"run-{k:05d}"
@@ -174,7 +174,7 @@ def test_a_node_killed_mid_sweep_its_run_crashes_the_sweep_finishes_and_resume_f
         assert wait_for_cpus(address, env, 3) == 3.0
         out = hidden / "killed"
         args = [str(BIN / "run-sweep"), "arm-pid", "--seeds", "0..9", "--backend", "ray", "--address", address,
-                "--out", str(out), "--quiet"]
+                "--out", str(out), "--quiet", "--outputs", "full"]  # full runs: ~1 s each, time to be killed in
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         deadline = time.monotonic() + 120
         while not (len(list(out.glob("run-*/metrics.json"))) >= 2 and running_a_run(extra)) \
