@@ -34,7 +34,7 @@ KEYS = {
     "torque": ("table-wipe", "goal.target='circle_red'", "force.phases.0.force_n=[0.0, -7.0, -10.0]",
                "normal_force_mean_N"),
     "torque-sweep": ("wall-force-sweep", "duration_s=10.0", "rows.0.set=['force.phases.0.force_n=[0.0, -2.0, 0.0]']",
-                     "row_1_release_speed_m_s"),
+                     "row_1_release_speed_m_s"),  # measured on a one-row sweep (below)
     "example-hold": ("example-hold", "bricks=[]", "kp=[250.0, 250.0, 250.0]", "droop_max_rad"),
 }
 
@@ -59,6 +59,9 @@ def test_a_key_the_task_does_not_read_is_one_line_and_exit_2(task):
 def test_a_key_the_task_reads_takes_effect(task):
     name, _, used, metric = KEYS[task]
     sc, changed = load(name), load(name, [used])
+    if task == "torque-sweep":  # its first row alone, before and after the change: two runs, not ten
+        one = "rows=[{label = 'one', set = []}]"
+        sc, changed = load(name, [one]), load(name, [one, used])
     if hasattr(sc.params, "duration_s"):  # shorter where the metric is still measured
         short = {"arm-targets": None, "arm-gain-sweep": "duration_s=3.0", "drive": None,
                  "manipulate": "duration_s=8.0", "velocity": None, "torque": None, "example-hold": None}[task]

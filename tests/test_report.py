@@ -70,7 +70,8 @@ def parse(path: Path) -> Rows:
 def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder of runs: arm-pid with its video (passes), and arm-pid held to an impossible bound (fails)."""
     root = tmp_path_factory.mktemp("runs")
-    for name, overrides, video in (("ok", [], True), ("bad", ["seed=3", "success.0.max=1e-6"], False)):
+    # the video at 5 fps: a real one (its poster, its element on the page) for a sixth of the frames
+    for name, overrides, video in (("ok", ["video.fps=5.0"], True), ("bad", ["seed=3", "success.0.max=1e-6"], False)):
         out = root / name
         out.mkdir()
         runner.execute(load("arm-pid", overrides), out, video=video)

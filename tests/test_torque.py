@@ -353,17 +353,16 @@ LAW_METRICS = {  # what each scenario compares between the laws, with the tolera
                    "sponge_tilt_max_deg": 1.0, "phases_run": 0},
     "table-wipe-no-omega": {"coverage_fraction": 0.05, "normal_force_mean_N": 0.5, "contact_fraction": 0.02,
                             "sponge_tilt_max_deg": 2.0, "phases_run": 0},
-    "wall-demolish": {"release_speed_m_s": 0.03, "release_y_m": 0.03, "first_touch_height_m": 0.01,
-                      "wall_hit": 0, "released": 0},
 }
+WALL_LAW_METRICS = {"release_speed_m_s": 0.03, "release_y_m": 0.03, "first_touch_height_m": 0.01, "wall_hit": 0,
+                    "released": 0}
 
 
 @pytest.mark.parametrize("name", sorted(LAW_METRICS))
 def test_either_law_gives_the_same_verdict_and_metrics(name):
-    """Each scenario as shipped (MuJoCo's law, Python deciding every 10 ms) and with the Python law deciding
-    every physics step: the same verdict, and what the lab compares within the stated tolerances. (How many
-    bricks of the wall fall is chaotic near the lab's good throw: a few of the wall's 33 or most of them, from
-    a 0.2 % change of the release speed, whichever law; the wall's run compares the throw, and its verdict.)"""
+    """Each wipe as shipped (MuJoCo's law, Python deciding every 10 ms) and with the Python law deciding every
+    physics step: the same verdict, and what the lab compares within the stated tolerances (the wall: with
+    the force sweep's rows, below)."""
     native_sc = load(name)
     python_sc = load(name, ["force.law='python'", "control_dt_s=0.002"])
     native, python = (run_task(TorqueTask(), sc, HEADLESS) for sc in (native_sc, python_sc))
@@ -375,7 +374,10 @@ def test_either_law_gives_the_same_verdict_and_metrics(name):
 
 def test_the_force_sweep_gives_the_same_verdicts_with_either_law():
     """Each row of the lab's throwing table, thrown with either law: MuJoCo's verdict (misses, hits, hits the
-    top, knocks most) is the same, so the sweep's agreement with the lab is too."""
+    top, knocks most) is the same, so the sweep's agreement with the lab is too; for wall-demolish itself (the
+    lab's good throw, the row without overrides) the scenario's verdict too, and the throw within tolerances.
+    (How many bricks fall is chaotic near that throw: a few of the wall's 33 or most of them, from a 0.2 %
+    change of the release speed, whichever law; so the throw is compared, and the verdict.)"""
     from dezniro.tasks.torque_sweep import TorqueSweepTask, row_scenario, throw_row
 
     sweep = load("wall-force-sweep")
@@ -384,12 +386,18 @@ def test_the_force_sweep_gives_the_same_verdicts_with_either_law():
     assert isinstance(TorqueSweepTask.row_task, TorqueTask)
     for row in sweep.params.rows:
         base = row_scenario(sweep, row)
-        verdicts = set()
+        verdicts, judged, flat = set(), set(), []
         for law in (["force.law='python'", "control_dt_s=0.002"], []):
             sc = load(str(base.source), [*row.set, *law])
-            m = run_task(TorqueTask(), sc, HEADLESS).record
-            verdicts.add(mujoco_verdict(throw_row(m, None), height, course))
+            result = run_task(TorqueTask(), sc, HEADLESS)
+            verdicts.add(mujoco_verdict(throw_row(result.record, None), height, course))
+            judged.add(runner.judge(sc, result.metrics)[0])
+            flat.append(result.metrics)
         assert len(verdicts) == 1, (row.label, verdicts)
+        if not row.set:  # wall-demolish as shipped
+            assert judged == {True}
+            for metric, tolerance in WALL_LAW_METRICS.items():
+                assert flat[0][metric] == pytest.approx(flat[1][metric], abs=tolerance), metric
 
 
 def test_a_controller_of_yours_needs_the_python_law(tmp_path):
