@@ -45,8 +45,8 @@ try:
     run_scenario()
 except SystemExit:
     pass
-heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy.sparse.csgraph", "scipy.ndimage", "scipy.optimize",
-         "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
+heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy.spatial", "scipy.sparse", "scipy.ndimage",
+         "scipy.optimize", "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
 print("\\n".join(m for m in heavy if m in sys.modules), file=sys.stderr)
 """
 
@@ -67,7 +67,7 @@ def test_help_and_list_never_load_the_physics(args):
 
 def test_a_run_loads_what_its_task_needs_and_nothing_else(tmp_path):
     """A headless arm run loads MuJoCo and matplotlib for its plots, and none of what other tasks need: mink and
-    its QP solvers (IK), scipy's planners, optimiser and statistics, Ray, dm_control, Gymnasium."""
+    its QP solvers (IK), scipy's rotations, planners, optimiser and statistics, Ray, dm_control, Gymnasium."""
     loaded, proc = imported_by("arm-pid", "--no-video", "--out", str(tmp_path / "run"))
     assert (tmp_path / "run" / "metrics.json").is_file(), proc.stderr
     assert loaded - {"imageio"} == {"mujoco", "matplotlib"}, loaded  # imageio: 16 ms, the video's writer

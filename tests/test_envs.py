@@ -12,8 +12,8 @@ import pytest
 from dezniro import envs, runner
 from dezniro.scenario import scenario_files
 from dezniro.tasks import TASKS, load, task_of
-from dezniro.tasks.torque import TABLE_TIMESTEP_S
 from dezniro.tasks.base import HEADLESS
+from dezniro.tasks.torque import TABLE_TIMESTEP_S
 
 SIMULATED = [n for n in sorted(scenario_files()) if envs.episode_scenario(load(n)) is not None]
 

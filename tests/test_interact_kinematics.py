@@ -75,3 +75,18 @@ def test_joint_limits_and_torques_are_baxters():
         assert tuple(model.actuator_ctrlrange[a]) == pytest.approx((lo, hi))
         peak = 50.0 if name in ("s0", "s1", "e0", "e1") else 15.0
         assert tuple(model.actuator_forcerange[a]) == pytest.approx((-peak, peak))
+
+
+def test_quaternions_of_matrices_are_scipys_to_the_bit():
+    """The logger's quaternions (w, x, y, z) of rotation matrices equal SciPy's canonical ones bit for bit, on
+    random rotations and on the cases that pick each of Shepperd's four formulas and the sign rule."""
+    from scipy.spatial.transform import Rotation
+
+    from dezniro.kinematics.quaternions import from_matrices
+
+    turns = [Rotation.from_rotvec(v).as_matrix() for v in (
+        [np.pi, 0, 0], [0, np.pi, 0], [0, 0, np.pi], [0, 0, 0], [np.pi / 2, 0, 0], [0, -np.pi, 0])]
+    matrices = np.concatenate([Rotation.random(20000, random_state=3).as_matrix(), np.array(turns)])
+    ours = from_matrices(matrices.reshape(-1, 9))
+    theirs = np.roll(Rotation.from_matrix(matrices).as_quat(canonical=True), 1, axis=1)
+    assert ours.tobytes() == theirs.tobytes()

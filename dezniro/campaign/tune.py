@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-
 from dezniro import plots, runner, tasks
 from dezniro.campaign.plan import toml_value
 from dezniro.errors import ScenarioError

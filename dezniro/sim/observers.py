@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.kinematics import quaternions
 from dezniro.names import resolve
 
 _T = mujoco.mjtState
@@ -241,10 +242,7 @@ class TrajectoryLogger:
             out["qfrc_actuator"] = derived["qfrc_actuator"]
         for k, name in enumerate(self.site_names):
             out[f"pos/{name}"] = derived["site_pos"][:, k]
-            from scipy.spatial.transform import Rotation  # once per run, for the logs with a site's orientation
-
-            xyzw = Rotation.from_matrix(derived["site_mat"][:, k].reshape(-1, 3, 3)).as_quat(canonical=True)
-            out[f"quat/{name}"] = np.roll(xyzw, 1, axis=1)
+            out[f"quat/{name}"] = quaternions.from_matrices(derived["site_mat"][:, k])
         for k, name in enumerate(self.body_names):
             out[f"pos/{name}"] = derived["body_pos"][:, k]
             out[f"quat/{name}"] = derived["body_quat"][:, k]
