@@ -20,11 +20,12 @@ import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
+import dezniro  # noqa: F401  (sets MUJOCO_GL: first, before anything imports mujoco)
+
 import mujoco
 import numpy as np
 import pytest
 
-import dezniro  # noqa: F401  (sets MUJOCO_GL: first, before anything imports mujoco)
 from dezniro.paths import ASSETS_DIR
 
 

@@ -66,12 +66,16 @@ def parse(path: Path) -> Rows:
     return p
 
 
+VIDEO_FPS = 5.0  # the fixture's video: frames at t = 0, 0.2, ... 12 s of the run
+
+
 @pytest.fixture(scope="session")  # built once a worker: xdist interleaves modules
 def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder of runs: arm-pid with its video (passes), and arm-pid held to an impossible bound (fails)."""
     root = tmp_path_factory.mktemp("runs")
     # the video at 5 fps: a real one (its poster, its element on the page) for a sixth of the frames
-    for name, overrides, video in (("ok", ["video.fps=5.0"], True), ("bad", ["seed=3", "success.0.max=1e-6"], False)):
+    for name, overrides, video in (("ok", [f"video.fps={VIDEO_FPS}"], True),
+                                   ("bad", ["seed=3", "success.0.max=1e-6"], False)):
         out = root / name
         out.mkdir()
         runner.execute(load("arm-pid", overrides), out, video=video)
@@ -197,7 +201,7 @@ def test_report_in_a_real_browser(runs, tmp_path):
                            " if (v.readyState >= 1) done(); else { v.onloadedmetadata = done;"
                            " v.onerror = () => ok([v.readyState, -1, v.error.code]); } })", await_promise=True)
         assert video[0] >= 1 and video[2] == 640, f"the video loads: {video}"
-        assert abs(video[1] - run["sim_time_s"]) < 0.1, "the video lasts as long as the simulated run"
+        assert abs(video[1] - run["sim_time_s"]) <= 1.0 / VIDEO_FPS + 1e-6, "as long as the run, to a frame"
         images = b.evaluate("Promise.all(Array.from(document.images).map(i => i.decode().then("
                             "() => [i.getAttribute('src'), i.naturalWidth, i.naturalHeight],"
                             " () => [i.getAttribute('src'), 0, 0])))", await_promise=True)
