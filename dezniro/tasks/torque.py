@@ -501,8 +501,10 @@ def _throw_metrics(p: TorqueParams, thrown_dof: int, arrays: Arrays, release_k: 
         first_touch_along_m=along,
         first_touch_height_m=touch_height,
         wall_settle_m=float(np.linalg.norm(start - pos[0], axis=1).max()),
-        # the wall stood still from settling until the brick came (nothing else knocked it)
-        wall_moved_before_hit_m=float(np.linalg.norm(pos[settled: max(first, settled) + 1] - start, axis=2).max()),
+        # the wall stood still from settling until the brick came (nothing else knocked it): up to the last tick
+        # before the first logged contact, which may have begun in the substeps leading to that tick (at 10 ms
+        # ticks the brick pushes the wall up to 2.5 mm before its first contact is logged)
+        wall_moved_before_hit_m=float(np.linalg.norm(pos[settled: max(first, settled + 1)] - start, axis=2).max()),
         thrown_on_table=bool(arrays["contacts/thrown_table"][-1] > 0),
     )
 
