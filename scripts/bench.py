@@ -114,14 +114,13 @@ def bench_env(name: str) -> dict[str, float]:
             "fixed_cost_us_per_step": (e - p) * 1e6}
 
 
-def bench_controller_cost(name: str) -> dict[str, float]:
-    """The velocity controller's cost per tick (twist, Jacobian, pseudoinverse, projection; or mink's QP) against
-    one physics step of the same model, timed on the states of one run."""
-    sc, setup = _fresh(name)
+def controller_and_step_s(sc: Any, setup: Built[Any], group: str) -> tuple[float, float, int]:
+    """One group's controller call per control tick and one physics step of the same model from that tick's
+    state (timed alone, on a copy), each the median over the states of one run [s]; and the tick's substeps."""
     ep, controller = setup.episode, setup.controller()
     ep.reset(sc.seed)
     controller.reset(ep.model, ep.data)
-    arm = controller.controllers[f"{sc.params.arm}_arm"]  # type: ignore[attr-defined]
+    arm = controller.controllers[group]  # type: ignore[attr-defined]
     calls, steps = [], []
     m, d = ep.model, ep.data
     scratch = mujoco.MjData(m)
@@ -135,7 +134,14 @@ def bench_controller_cost(name: str) -> dict[str, float]:
         mujoco.mj_step(m, scratch)  # one physics step from the tick's state, timed alone on a copy
         steps.append(time.perf_counter() - t0)
         ep.integrate()
-    c, p = statistics.median(calls), statistics.median(steps)
+    return statistics.median(calls), statistics.median(steps), ep.substeps
+
+
+def bench_controller_cost(name: str) -> dict[str, float]:
+    """The velocity controller's cost per tick (twist, Jacobian, pseudoinverse, projection; or mink's QP) against
+    one physics step of the same model, timed on the states of one run."""
+    sc, setup = _fresh(name)
+    c, p, _ = controller_and_step_s(sc, setup, f"{sc.params.arm}_arm")
     return {"controller_us_per_tick": c * 1e6, "physics_step_us": p * 1e6, "ratio": c / p}
 
 
@@ -213,26 +219,9 @@ def bench_torque_cost(name: str) -> dict[str, float]:
     """The torque arm controller's Python cost per physics step: its call per control tick, divided by the
     tick's physics steps, against one physics step of the same model, timed on the states of one run."""
     sc, setup = _fresh(name)
-    ep, controller = setup.episode, setup.controller()
-    ep.reset(sc.seed)
-    controller.reset(ep.model, ep.data)
-    arm = controller.controllers[f"{sc.params.force.arm}_arm"]  # type: ignore[attr-defined]
-    m, d = ep.model, ep.data
-    scratch = mujoco.MjData(m)
-    calls, steps = [], []
-    for _ in range(ep.n_ticks):
-        t0 = time.perf_counter()
-        arm(d)
-        calls.append(time.perf_counter() - t0)
-        ep.apply(controller(d))
-        mujoco.mj_copyData(scratch, m, d)
-        t0 = time.perf_counter()
-        mujoco.mj_step(m, scratch)
-        steps.append(time.perf_counter() - t0)
-        ep.integrate()
-    per_step = statistics.median(calls) / ep.substeps
-    step = statistics.median(steps)
-    return {"law": sc.params.force.law, "control_dt_s": sc.params.control_dt_s, "substeps": ep.substeps,
+    call, step, substeps = controller_and_step_s(sc, setup, f"{sc.params.force.arm}_arm")
+    per_step = call / substeps
+    return {"law": sc.params.force.law, "control_dt_s": sc.params.control_dt_s, "substeps": substeps,
             "controller_us_per_physics_step": per_step * 1e6, "physics_step_us": step * 1e6,
             "ratio": per_step / step}
 
