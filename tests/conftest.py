@@ -16,7 +16,11 @@ import ast
 import inspect
 import json
 import re
+import signal
+import subprocess
+import sys
 import textwrap
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -65,6 +69,25 @@ def run_twice(tmp_path: Path) -> Callable[[str], tuple[Path, Path]]:
         return outs
 
     return go
+
+
+@pytest.fixture
+def recording_run() -> Callable[[Path, int], subprocess.Popen]:
+    """Starts ``run-scenario arm-pid --out OUT`` (with its video) in a process in which ``signum`` has its
+    default action, and returns the process once its video recorder has started (the partial file exists):
+    where a Ctrl-C or a SIGTERM lands mid-run."""
+
+    def start(out: Path, signum: int) -> subprocess.Popen:
+        proc = subprocess.Popen([sys.executable, "-m", "dezniro.cli", "arm-pid", "--out", str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signum, signal.SIG_DFL))
+        deadline = time.monotonic() + 120
+        while not list(out.glob(".video.partial.mp4")) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert list(out.glob(".video.partial.mp4")), "the recorder never started"
+        return proc
+
+    return start
 
 
 def deterministic_metrics(out: Path) -> dict:

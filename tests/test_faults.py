@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import types
 from typing import Literal, Union, get_args, get_origin, get_type_hints
 
@@ -315,14 +314,9 @@ def test_ctrl_c_while_the_trajectory_is_written_leaves_complete_results_that_say
     assert (out / "run.json").is_file() and not list(out.glob(".*partial*"))
 
 
-def test_sigterm_mid_run_is_handled_as_ctrl_c(tmp_path):
+def test_sigterm_mid_run_is_handled_as_ctrl_c(tmp_path, recording_run):
     out = tmp_path / "run"
-    proc = subprocess.Popen([*EXE, "arm-pid", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
-    deadline = time.monotonic() + 120
-    while not list(out.glob(".video.partial.mp4")) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert list(out.glob(".video.partial.mp4")), "the recorder never started"
+    proc = recording_run(out, signal.SIGTERM)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == runner.EXIT_INTERRUPTED, err

@@ -46,16 +46,11 @@ def test_a_signal_whose_raise_is_dropped_inside_a_finaliser_still_stops_the_run(
 
 
 @pytest.mark.parametrize("gap_s", [0.0, 0.2])  # at once (inside the first's handling), and after it
-def test_ctrl_c_twice_during_a_video_leaves_no_partial_file_and_says_one_thing(tmp_path, gap_s):
+def test_ctrl_c_twice_during_a_video_leaves_no_partial_file_and_says_one_thing(tmp_path, gap_s, recording_run):
     """The second Ctrl-C lands while the first is handled (the encoder stopped, the partial file removed):
     exit 130, no partial video, nothing of imageio's or ffmpeg's on the terminal."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([*EXE, "arm-pid", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 120
-    while not list(out.glob(".video.partial.mp4")) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert list(out.glob(".video.partial.mp4")), "the recorder never started"
+    proc = recording_run(out, signal.SIGINT)
     proc.send_signal(signal.SIGINT)
     time.sleep(gap_s)
     proc.send_signal(signal.SIGINT)
