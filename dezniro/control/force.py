@@ -252,7 +252,7 @@ class NativeTorqueArm(TorqueArm):
         self._damp = slice(self._pd.stop, self._pd.stop + len(LAW_DAMP))
         self._cart = slice(self._damp.stop, self._damp.stop + len(LAW_CART))
         self._push = slice(self._cart.stop, self._cart.stop + len(LAW_PUSH))
-        self._kp_ref = np.array(self.gains.kp_n_m, dtype=float)
+        self._kp_ref = np.array(self._kp_lin)  # the PD's reference term kp · x_ref goes with the phase's force
 
     def _coriolis(self, data: mujoco.MjData) -> Vec:
         """What MuJoCo's gravity compensation leaves of the bias forces (Coriolis, the fingers' weight)."""

@@ -99,7 +99,7 @@ def reference_site(side: str) -> str:
     return f"{side}/law/reference"
 
 
-def add_torque_law(spec: mujoco.MjSpec, side: str, law: TorqueLawModel) -> None:
+def add_torque_law(spec: mujoco.MjSpec, side: str, law: TorqueLawModel) -> tuple[str, ...]:
     """Make MuJoCo run the lab's torque law on the arm ``side`` of a compiled-to-be world (its motors on
     ``torque``), at every physics step, in C.
 
@@ -113,7 +113,8 @@ def add_torque_law(spec: mujoco.MjSpec, side: str, law: TorqueLawModel) -> None:
     0, and three motors along the same axes for the phase's force plus the PD's reference term (kp · x_ref).
     The gear of each Cartesian actuator is its world axis in the reference frame. Gravity, when compensated,
     is MuJoCo's (arm bodies ``gravcomp = 1``, joints ``actuatorgravcomp``: inside the same clamp); the
-    Coriolis terms and the fingers' weight come with the feed-forward."""
+    Coriolis terms and the fingers' weight come with the feed-forward. Returns the law's actuators' names, in
+    command order (``LAW_ACTUATORS`` on the arm), for the arm's actuator group."""
     ref = reference_site(side)
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, np.asarray(law.reference_quat, dtype=float))
@@ -158,3 +159,4 @@ def add_torque_law(spec: mujoco.MjSpec, side: str, law: TorqueLawModel) -> None:
         act.set_to_motor()
         act.refsite = ref
         act.gear = [*axes[i], 0.0, 0.0, 0.0]
+    return tuple(f"{side}/{name}" for name in LAW_ACTUATORS)

@@ -30,7 +30,7 @@ from dezniro.errors import ModelError, ScenarioError, UnreachablePose
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics.record import MetricsRecord, family
 from dezniro.names import compile_spec, subtree_geoms
-from dezniro.robots.actuators import LAW_ACTUATORS, PEAK_TORQUE_NM, TorqueLawModel, add_torque_law
+from dezniro.robots.actuators import PEAK_TORQUE_NM, TorqueLawModel, add_torque_law
 from dezniro.robots.denir import ARM_JOINTS, DenirConfig, arm_qpos, joint_dof_indices, joint_qpos_indices
 from dezniro.scenario import Scenario
 from dezniro.scenes import table
@@ -137,8 +137,7 @@ def build_world(scenario: Scenario[TorqueParams],
         g = p.force.gains
         law = TorqueLawModel(kp=(*g.kp_n_m, *g.kp_rot_nm_rad), kd=(*g.kd_n_s_m, *g.kd_rot_nm_s_rad),
                              joint_kd=g.joint_kd, reference_quat=reference_quat, compensate=p.force.compensate)
-        add_torque_law(world.spec, p.force.arm, law)
-        world.groups[f"{p.force.arm}_arm"] += tuple(f"{p.force.arm}/{a}" for a in LAW_ACTUATORS)
+        world.groups[f"{p.force.arm}_arm"] += add_torque_law(world.spec, p.force.arm, law)
     return world, compile_checked(world.spec, scenario, p.control_dt_s)
 
 
