@@ -216,8 +216,13 @@ class RayBackend:
                     except ray.exceptions.RayError as err:
                         yield i, Outcome(error=f"{type(err).__name__}: {str(err).splitlines()[0]}")
         finally:
-            for ref in running:
-                ray.cancel(ref)
+            # Runs about to finish are let finish (a short grace) and only those still running are cancelled:
+            # Ray's driver aborts on its own check ("Tried to complete task that was not pending") when a cancel
+            # crosses a task's completion, which a sweep of 0.1 s runs can hit on Ctrl-C (seen once in five test runs).
+            if running:
+                finished, _ = ray.wait(list(running), num_returns=len(running), timeout=CANCEL_GRACE_S)
+                for ref in set(running) - set(finished):
+                    ray.cancel(ref)
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
         results: list[Any] = [None] * len(items)
@@ -232,6 +237,9 @@ class RayBackend:
 
     def close(self) -> None:
         self._ray.shutdown()
+
+
+CANCEL_GRACE_S = 1.0  # how long a Ctrl-C'd sweep lets its remote runs in flight finish before cancelling them
 
 
 def check_reachable(address: str, timeout_s: float = 3.0) -> None:
