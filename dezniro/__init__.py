@@ -12,9 +12,9 @@ from dezniro import gl as _gl
 _gl.configure()  # must run before anything imports mujoco
 
 from dezniro.errors import DezniroError, InputError, RunFailure  # noqa: E402
+from dezniro.version import __version__  # noqa: E402
 
-__all__ = ["DezniroError", "InputError", "Result", "RunFailure", "load", "run"]
-__version__ = "0.1.0"
+__all__ = ["DezniroError", "InputError", "Result", "RunFailure", "__version__", "load", "run"]
 
 
 def __getattr__(name: str) -> Any:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from dezniro import interrupts
-from dezniro.commands import guarded
+from dezniro.interrupts import guarded
 from dezniro.errors import DezniroError
 
 
@@ -319,6 +319,4 @@ def replay_main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from dezniro.commands import finished
-
-    sys.exit(finished(main()))
+    sys.exit(interrupts.finished(main()))

@@ -9,28 +9,7 @@ before this module is Python's own start-up and ``dezniro/__init__.py``, which i
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Callable
-
-from dezniro import interrupts  # the standard library only, like this module
-
-
-def guarded(prog: str, entry: Callable[[], int]) -> int:
-    """Run ``entry`` with Ctrl-C and SIGTERM handled by ``dezniro.interrupts`` (SIGTERM as Ctrl-C: the run
-    stops, its folder says so, nothing is half-written), and a Ctrl-C that escapes it (only one during start-up
-    can) reported in one line, exit 130."""
-    try:
-        with interrupts.handled():
-            return entry()
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted before it started; nothing was written", file=sys.stderr)
-        return 130
-
-
-def finished(code: int) -> int:
-    """The exit code of a console script whose command has returned; late signals are ignored from here."""
-    interrupts.ignore_from_now()
-    return code
+from dezniro.interrupts import finished, guarded  # the standard library only, like this module
 
 
 def run_scenario() -> int:

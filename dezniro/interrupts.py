@@ -1,6 +1,6 @@
 """Ctrl-C and SIGTERM for the commands, honoured at any moment, however many arrive.
 
-The commands' handler (``request``, installed by ``dezniro.commands.guarded``) notes the signal, then raises
+The commands' handler (``request``, installed by ``guarded``) notes the signal, then raises
 ``KeyboardInterrupt`` where the program is. Python drops an exception raised inside a finaliser or a lock
 release of logging's ("Exception ignored in ..."), so the note stays: the run loop asks at every health check
 (``check``) and raises it there. Where nothing may be cut short (writing a run's results, removing a partial
@@ -97,3 +97,21 @@ def held() -> Iterator[Callable[[], bool]]:
         for s, handler in previous.items():
             if handler is not None:
                 signal.signal(s, handler)
+
+
+def guarded(prog: str, entry: Callable[[], int]) -> int:
+    """Run ``entry`` with Ctrl-C and SIGTERM handled by this module (SIGTERM as Ctrl-C: the run
+    stops, its folder says so, nothing is half-written), and a Ctrl-C that escapes it (only one during start-up
+    can) reported in one line, exit 130."""
+    try:
+        with handled():
+            return entry()
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted before it started; nothing was written", file=sys.stderr)
+        return 130
+
+
+def finished(code: int) -> int:
+    """The exit code of a console script whose command has returned; late signals are ignored from here."""
+    ignore_from_now()
+    return code

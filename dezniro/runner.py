@@ -23,7 +23,7 @@ import imageio_ffmpeg
 import mujoco
 import numpy as np
 
-from dezniro import __version__, interrupts
+from dezniro import interrupts
 from dezniro.control.plugin import ControllerRaised, Origin, controllers_record
 from dezniro.errors import (
     EXIT_BAD_INPUT,
@@ -62,6 +62,7 @@ from dezniro.tasks.base import (
     run_row,
     simulate,
 )
+from dezniro.version import __version__
 from dezniro.workers.backends import LocalBackend, available_cpus
 
 Metrics = dict[str, Scalar]  # metrics.json: the header, the task's metrics by name, the verdict

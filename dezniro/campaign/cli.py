@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from dezniro.cli import OneLineParser, load_simulation
-from dezniro.commands import guarded
+from dezniro.interrupts import guarded
 from dezniro.errors import DezniroError, InputError
 
 

@@ -1,0 +1,3 @@
+"""The package's version; pyproject.toml reads it from here (``[tool.setuptools.dynamic]``)."""
+
+__version__ = "0.1.0"
