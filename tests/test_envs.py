@@ -21,7 +21,7 @@ SIMULATED = [n for n in sorted(scenario_files()) if envs.episode_scenario(load(n
 def test_every_task_that_simulates_has_a_scenario_here():
     """Every task with an episode to step (a sweep's: its video row) has a shipped scenario stepped here."""
     tasks = {load(n).common.task for n in SIMULATED}
-    assert tasks == {"arm-targets", "arm-gain-sweep", "drive", "manipulate", "velocity", "torque", "example-hold"}
+    assert tasks == {"arm-targets", "arm-gain-sweep", "drive", "manipulate", "fetch", "velocity", "torque", "example-hold"}
 
 
 @pytest.mark.parametrize("name", SIMULATED)

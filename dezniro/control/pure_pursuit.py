@@ -75,7 +75,7 @@ class PurePursuit:
         self._progress = k
         to_goal = math.hypot(px[-1] - x, py[-1] - y)
         if to_goal <= p.goal_tolerance_m:
-            return self._ramp([0.0, 0.0], data)
+            return self.ramp([0.0, 0.0], data)
         beyond = np.flatnonzero(dist[k - k0 : k - k0 + self._window] >= p.lookahead_m)
         if not beyond.size and k + self._window < len(px):
             beyond = np.flatnonzero(np.abs(self._z[k:] - here) >= p.lookahead_m)
@@ -105,9 +105,9 @@ class PurePursuit:
         left = (v - omega * p.track_m / 2) / p.wheel_radius_m
         right = (v + omega * p.track_m / 2) / p.wheel_radius_m
         scale = max(1.0, abs(left) / p.max_wheel_rad_s, abs(right) / p.max_wheel_rad_s)
-        return self._ramp([left / scale, right / scale], data)
+        return self.ramp([left / scale, right / scale], data)
 
-    def _ramp(self, command: list[float], data: mujoco.MjData) -> list[float]:
+    def ramp(self, command: list[float], data: mujoco.MjData) -> list[float]:
         """The command moved towards ``command`` by at most the wheels' acceleration limit since the last one."""
         limit = self.params.max_wheel_accel_rad_s2
         if limit is None:

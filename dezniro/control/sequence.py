@@ -123,6 +123,20 @@ def straight_move(
     return s, np.array(waypoints)
 
 
+def layout(steps: tuple[StepConfig, ...]) -> tuple[list[tuple[float, float]], float]:
+    """Each step's (start, end) time [s] (one after another; ``with_previous`` starts with the step before),
+    and the sequence's end [s]."""
+    t_prev_start, t_end = 0.0, 0.0
+    windows = []
+    for step in steps:
+        start = t_prev_start if step.with_previous else t_end
+        end = start + step.duration_s
+        windows.append((start, end))
+        t_prev_start = start
+        t_end = max(t_end, end)
+    return windows, t_end
+
+
 def plan_sequence(
     model: mujoco.MjModel, q_start: NDArray[np.float64], steps: tuple[StepConfig, ...]
 ) -> tuple[dict[str, Timeline], float, list[tuple[float, float]]]:
@@ -149,11 +163,8 @@ def plan_sequence(
     timelines = {side: Timeline() for side in ARMS}
     for side in ARMS:
         timelines[side].gripper.append((0.0, FINGER_OPEN_M))
-    t_prev_start, t_end = 0.0, 0.0
-    windows = []
-    for i, step in enumerate(steps):
-        start = t_prev_start if step.with_previous else t_end
-        end = start + step.duration_s
+    windows, t_end = layout(steps)
+    for i, (step, (start, end)) in enumerate(zip(steps, windows)):
         if step.xyz_m is not None and step.rpy is not None:
             for side in ARMS:
                 q[idx[side]] = goal[side]
@@ -168,9 +179,6 @@ def plan_sequence(
             goal[step.arm] = waypoints[-1].copy()
         if step.gripper is not None:
             timelines[step.arm].gripper.append((start, FINGER_OPEN_M if step.gripper == "open" else FINGER_CLOSED_M))
-        windows.append((start, end))
-        t_prev_start = start
-        t_end = max(t_end, end)
     return timelines, t_end, windows
 
 
@@ -182,12 +190,18 @@ class ArmSequence:
     Commanding ctrl = q_ref + (kv q̇_ref + [M(q) q̈_ref]_arm) / kp turns it into the tracking law
     kp (q_ref − q) + kv (q̇_ref − q̇) + M q̈_ref (gains from the model, M from MjData, read only). The arms
     hang from a static torso, so the other arm's accelerations do not enter this arm's rows of M q̈.
+
+    ``gravity``: the arm's own gravity (and velocity-product) torques, MuJoCo's ``qfrc_bias`` at the arm's
+    joints, are added to that law. An arm on a driving base needs it: there MuJoCo's body gravity
+    compensation would lift the whole robot, so the arm bodies have none and the servos carry their weight
+    (``dezniro.robots.denir``); at a fixed base MuJoCo compensates and this stays off.
     """
 
-    def __init__(self, side: str, timeline: Timeline, q_home: NDArray[np.float64]) -> None:
+    def __init__(self, side: str, timeline: Timeline, q_home: NDArray[np.float64], gravity: bool = False) -> None:
         self.side = side
         self.timeline = timeline
         self.q_home = q_home
+        self.gravity = gravity
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         act = [model.actuator(f"{self.side}/{n}").id for n in ARM_JOINTS]
@@ -218,6 +232,8 @@ class ArmSequence:
         q, qd, qdd = self.reference(data.time)
         self._qacc[self._dofs] = qdd
         mujoco.mj_mulM(self._model, data, self._tau, self._qacc)
+        if self.gravity:
+            return q + (self._kv * qd + self._tau[self._dofs] + data.qfrc_bias[self._dofs]) / self._kp
         return q + (self._kv * qd + self._tau[self._dofs]) / self._kp
 
 

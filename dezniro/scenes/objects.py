@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro.kinematics.pose2 import Pose2
 from dezniro.robots.collision import set_class
 from dezniro.sim.episode import WorldChange
 
@@ -203,19 +204,26 @@ def _mover(spec: mujoco.MjSpec, sp: SphereConfig) -> Callable[[mujoco.MjData], N
 
 @dataclass(frozen=True)
 class FreeStarts:
-    """Where the free objects (bricks, sponges) start: each one's qpos address and its file entry."""
+    """Where the free objects (bricks, sponges) start: each one's qpos address and its file entry, and the pose
+    of the frame their file poses are in (None: the world's; a table placed in the arena: the table's)."""
 
     placed: tuple[tuple[int, BrickConfig | SpongeConfig], ...]
+    frame: Pose2 | None = None
 
     @classmethod
-    def of(cls, model: mujoco.MjModel, objects: Sequence[BrickConfig | SpongeConfig]) -> FreeStarts:
+    def of(cls, model: mujoco.MjModel, objects: Sequence[BrickConfig | SpongeConfig],
+           frame: Pose2 | None = None) -> FreeStarts:
         """The objects' free joints in ``model`` (named as the objects)."""
-        return cls(tuple((int(model.jnt_qposadr[model.joint(o.name).id]), o) for o in objects))
+        return cls(tuple((int(model.jnt_qposadr[model.joint(o.name).id]), o) for o in objects), frame)
 
     def apply(self, data: mujoco.MjData, seed: int) -> None:
         """Put every object at its start pose for ``seed`` (``start_pose``)."""
         for a, obj in self.placed:
             pos, quat = start_pose(obj, seed)
+            if self.frame is not None:
+                turned = np.zeros(4)
+                mujoco.mju_mulQuat(turned, np.array(self.frame.quat()), quat)
+                pos, quat = self.frame.apply(pos), turned
             data.qpos[a:a + 3], data.qpos[a + 3:a + 7] = pos, quat
 
 

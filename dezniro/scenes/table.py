@@ -34,6 +34,15 @@ def arm_contact_pairs(model: mujoco.MjModel) -> dict[str, tuple[list[int], list[
             "arm_table": (arms["left"] + arms["right"], [model.geom(SUPPORT_GEOM).id])}
 
 
+def top_footprint() -> tuple[tuple[float, float], ...]:
+    """The table top's corners on the floor, in the table scene's frame, counter-clockwise [m] (from the file)."""
+    spec = mujoco.MjSpec.from_file(str(TABLE_FILE))
+    body, top = spec.body("table"), spec.geom(SUPPORT_GEOM)
+    cx, cy = body.pos[0] + top.pos[0], body.pos[1] + top.pos[1]
+    hx, hy = top.size[0], top.size[1]
+    return tuple((float(cx + sx * hx), float(cy + sy * hy)) for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)))
+
+
 def build(robot: denir.DenirConfig, objects: ObjectsConfig) -> World:
     """The table scene with DE NIRO (its base fixed) and the objects."""
     spec = mujoco.MjSpec.from_file(str(TABLE_FILE))

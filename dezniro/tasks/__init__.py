@@ -20,6 +20,7 @@ WHERE: dict[str, tuple[str, str]] = {
     "drive": ("dezniro.tasks.drive", "DriveTask"),
     "drive-compare": ("dezniro.tasks.drive_compare", "DriveCompareTask"),
     "manipulate": ("dezniro.tasks.manipulate", "ManipulateTask"),
+    "fetch": ("dezniro.tasks.fetch", "FetchTask"),
     "velocity": ("dezniro.tasks.velocity", "VelocityTask"),
     "torque": ("dezniro.tasks.torque", "TorqueTask"),
     "torque-sweep": ("dezniro.tasks.torque_sweep", "TorqueSweepTask"),

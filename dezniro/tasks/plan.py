@@ -116,23 +116,28 @@ def planner_config(p: PlanParams) -> Any:
     return getattr(p, kind.section) or kind.default
 
 
-MapKey = tuple[Path, int, float, Vec2]  # the map file, its modification time [ns], scale [m/px], origin [m]
+Polygon = tuple[Vec2, ...]  # a convex polygon's corners, counter-clockwise [m]
+# The map file, its modification time [ns], scale [m/px], origin [m], and the obstacles added to it.
+MapKey = tuple[Path, int, float, Vec2, tuple[Polygon, ...]]
 
 
-def map_key(p: PlanParams) -> MapKey:
-    """What a map read from its file depends on: what the caches below are kept by."""
+def map_key(p: PlanParams, obstacles: tuple[Polygon, ...] = ()) -> MapKey:
+    """What a map read from its file depends on: what the caches below are kept by. ``obstacles``: convex
+    polygons that stand on the map but not in its image (furniture a scenario places), occupied in it."""
     image = map_path(p.map)
     try:
         mtime_ns = image.stat().st_mtime_ns
     except OSError:
         mtime_ns = -1  # load_map says what is wrong with the file
-    return image, mtime_ns, p.map.resolution_m_per_px, p.map.origin_m
+    return image, mtime_ns, p.map.resolution_m_per_px, p.map.origin_m, obstacles
 
 
-def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, OccupancyMap]:
+def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0,
+              obstacles: tuple[Polygon, ...] = ()) -> tuple[OccupancyMap, OccupancyMap]:
     """The map and its C-space (dilated by the robot's footprint plus twice the margin), read-only and kept
-    per map file (and its time), scale and footprint: every planner and seed of a process shares them."""
-    key = map_key(p)
+    per map file (and its time), scale, added obstacles and footprint: every planner and seed of a process
+    shares them."""
+    key = map_key(p, obstacles)
     try:
         return _original(key), _cspace(key, p.robot.footprint, p.robot.width_m + 2 * margin_m)
     except ScenarioError as err:
@@ -141,8 +146,17 @@ def cspace_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[Occup
 
 @functools.lru_cache(maxsize=8)
 def _original(key: MapKey) -> OccupancyMap:
-    image, _, resolution_m, origin_m = key
+    image, _, resolution_m, origin_m, obstacles = key
     grid = load_map(image, resolution_m, origin_m)
+    for polygon in obstacles:  # a cell is occupied where its centre lies inside (on the left of every edge)
+        ny, nx = grid.shape
+        centres = grid.cell_centres(*np.meshgrid(np.arange(nx), np.arange(ny)))
+        inside = np.ones((ny, nx), dtype=bool)
+        corners = np.asarray(polygon, dtype=float)
+        for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+            edge, rel = b - a, centres - a
+            inside &= edge[0] * rel[..., 1] - edge[1] * rel[..., 0] >= 0
+        grid.occupied[inside] = True
     grid.occupied.setflags(write=False)  # shared: nobody may change a map in place
     return grid
 
@@ -169,10 +183,10 @@ def _disc_checker(key: MapKey, radius_m: float) -> DiscChecker:
 _OPTIMA: dict[tuple[Any, ...], float] = {}  # the reference's length per map file (and its time), robot, query, check
 
 
-def optimal_length_m(p: PlanParams, space: Space, margin_m: float) -> float:
+def optimal_length_m(p: PlanParams, space: Space, margin_m: float, obstacles: tuple[Polygon, ...] = ()) -> float:
     """The reference's length on this map, robot, query and check, computed in ``space`` (the plan's own) once
     per process: it is the same for every planner and seed."""
-    key = (map_key(p), p.map, p.robot, p.query, p.planner.collision, p.planner.edge_resolution_m, margin_m)
+    key = (map_key(p, obstacles), p.map, p.robot, p.query, p.planner.collision, p.planner.edge_resolution_m, margin_m)
     if key not in _OPTIMA:
         _OPTIMA[key] = reference_length_m(space.cspace, space.checker, np.array(p.query.start_m),
                                           np.array(p.query.goal_m), p.planner.edge_resolution_m)
@@ -185,13 +199,14 @@ def checker_radius_m(p: PlanParams, margin_m: float) -> float:
     return (half * math.sqrt(2) if p.robot.footprint == "square" else half) + margin_m
 
 
-def space_of(p: PlanParams, source: Path, margin_m: float = 0.0) -> tuple[OccupancyMap, Space]:
-    """The map, and the space its planners plan in: the lab's C-space and the checker ``planner.collision``
-    names (the map's checkers, like its C-space, are built once per map file and kept)."""
-    original, cspace = cspace_of(p, source, margin_m)
+def space_of(p: PlanParams, source: Path, margin_m: float = 0.0,
+             obstacles: tuple[Polygon, ...] = ()) -> tuple[OccupancyMap, Space]:
+    """The map (with ``obstacles``), and the space its planners plan in: the lab's C-space and the checker
+    ``planner.collision`` names (the map's checkers, like its C-space, are built once per map file and kept)."""
+    original, cspace = cspace_of(p, source, margin_m, obstacles)
     if p.planner.collision == "lab-pixels":
         return original, Space(cspace, cspace)
-    return original, Space(cspace, _disc_checker(map_key(p), checker_radius_m(p, margin_m)))
+    return original, Space(cspace, _disc_checker(map_key(p, obstacles), checker_radius_m(p, margin_m)))
 
 
 def finite_or_none(value: float) -> float | None:
@@ -311,9 +326,11 @@ class Planned:
     metrics: PlanMetrics
 
 
-def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> Planned:
-    """Plan with the selected planner, smooth if asked, and measure against the reference."""
-    original, space = space_of(p, source, margin_m)
+def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float,
+              obstacles: tuple[Polygon, ...] = ()) -> Planned:
+    """Plan with the selected planner (on the map with ``obstacles``), smooth if asked, and measure against the
+    reference."""
+    original, space = space_of(p, source, margin_m, obstacles)
     start, goal = np.array(p.query.start_m), np.array(p.query.goal_m)
     res = p.planner.edge_resolution_m
     t0 = time.perf_counter()
@@ -322,7 +339,7 @@ def make_plan(p: PlanParams, source: Path, seed: int, margin_m: float) -> Planne
     if len(raw) and p.planner.smooth:
         plan.path = shortcut(space.checker, raw, res)
     wall = time.perf_counter() - t0
-    optimal = optimal_length_m(p, space, margin_m)
+    optimal = optimal_length_m(p, space, margin_m, obstacles)
     found = bool(len(plan.path))
     metrics = PlanMetrics(
         path_found=found,
