@@ -23,8 +23,8 @@ from dezniro.scenes.table import TABLE_FILE, World
 
 FOLLOW_CAMERA = "follow"
 # The follow camera, in the table frame as DE NIRO stands docked (it keeps this offset from the base and its
-# world orientation while the base drives): behind the robot's right shoulder, looking at the table's middle.
-FOLLOW_FROM_M = (-1.9, -2.1, 2.3)
+# world orientation while the base drives): off the robot's right side, looking at the table's middle.
+FOLLOW_FROM_M = (-0.6, -2.7, 2.2)
 FOLLOW_AT_M = (0.75, 0.0, 0.85)
 
 
