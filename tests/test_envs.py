@@ -94,7 +94,7 @@ def test_the_environment_resets_to_the_same_start():
 # --- the clients users use: dm_env's own conformance mixin, Gymnasium's check_env ------------------------------
 
 ONE_OF_EACH_KIND = {"arm-targets": "arm-pid", "arm-gain-sweep": "arm-gain-sweep", "drive": "drive-prm",
-                    "manipulate": "brick-pass", "velocity": "velocity-circle", "torque": "table-wipe",
+                    "manipulate": "brick-pass", "fetch": "fetch-brick", "velocity": "velocity-circle", "torque": "table-wipe",
                     "example-hold": "example-hold"}
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
-from dezniro.control.fetch import DockingDrive, Docking, FetchArm, FetchGripper, PassPlan, settled, wrap
+from dezniro.control.fetch import Docking, DockingDrive, FetchArm, FetchGripper, PassPlan, settled, wrap
 from dezniro.control.plugin import GripperReference, Handout, JointReference, PathReference
 from dezniro.control.pure_pursuit import PursuitParams
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, Timeline, layout
@@ -42,9 +42,19 @@ from dezniro.scenes.objects import BrickConfig, FreeStarts, ObjectsConfig
 from dezniro.sim.episode import Episode
 from dezniro.sim.loop import Controller
 from dezniro.sim.observers import TrajectoryLogger
-from dezniro.tasks.base import Arrays, Built, Ended, Measured, Outcome, RowRun, SimulatedTask, SimulationParams, compile_checked
+from dezniro.tasks.base import (
+    Arrays,
+    Built,
+    Ended,
+    Measured,
+    Outcome,
+    RowRun,
+    SimulatedTask,
+    SimulationParams,
+    compile_checked,
+)
 from dezniro.tasks.drive import REST_SINK_M, DriveConfig, path_markers
-from dezniro.tasks.manipulate import GoalConfig
+from dezniro.tasks.manipulate import GoalConfig, watched_contacts
 from dezniro.tasks.plan import (
     MapConfig,
     PlanMetrics,
@@ -285,12 +295,7 @@ class FetchTask(SimulatedTask[FetchParams, FetchState, FetchMetrics], name="fetc
             controllers[f"{side}_gripper"] = FetchGripper(side, pass_plan)
             handouts[f"{side}_arm"] = Handout(reference=arm_reference(pass_plan, side))
             handouts[f"{side}_gripper"] = Handout(reference=gripper_reference(pass_plan, side))
-        probe = probes(p)
-        geom = {name: [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, name)] for pair in probe.watch().values()
-                for name in pair}
-        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
-            key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
-        watch.update(table.arm_contact_pairs(model))
+        watch = watched_contacts(model, probes(p))
         robot = subtree_geoms(model, BASE_ROOT)
         watch["robot_arena"] = (robot, [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, w) for w in walls])
         watch["robot_table"] = (robot, [model.geom(table.SUPPORT_GEOM).id])

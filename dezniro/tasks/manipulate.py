@@ -93,6 +93,16 @@ def probes(p: ManipulateParams) -> manipulation.Probes:
                                grippers={side: pad_geoms(side) for side in ARMS})
 
 
+def watched_contacts(model: mujoco.MjModel, probe: manipulation.Probes) -> dict[str, tuple[Sequence[int], Sequence[int]]]:
+    """The contact pairs a table task's logger counts: the probes' (pads, support, floor) and the arms'."""
+    geom = {name: [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, name)] for pair in probe.watch().values()
+            for name in pair}
+    watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
+        key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
+    watch.update(table.arm_contact_pairs(model))
+    return watch
+
+
 @dataclass(frozen=True)
 class ManipulateMetrics(MetricsRecord):
     """The manipulation task's metrics (``dezniro.metrics.manipulation`` for the object's and the hands'):
@@ -190,12 +200,7 @@ class ManipulateTask(SimulatedTask[ManipulateParams, ManipulateState, Manipulate
             controllers[f"{side}_arm"], controllers[f"{side}_gripper"] = arm, gripper
             handouts[f"{side}_arm"] = Handout(reference=joint_reference(arm))
             handouts[f"{side}_gripper"] = Handout(reference=gripper_reference(gripper))
-        probe = probes(p)
-        geom = {name: [resolve(model, mujoco.mjtObj.mjOBJ_GEOM, name)] for pair in probe.watch().values()
-                for name in pair}
-        watch: dict[str, tuple[Sequence[int], Sequence[int]]] = {
-            key: (geom[a], geom[b]) for key, (a, b) in probe.watch().items()}
-        watch.update(table.arm_contact_pairs(model))
+        watch = watched_contacts(model, probes(p))
         starts = FreeStarts.of(model, (*p.bricks, *p.sponges))
 
         def initial_state(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
