@@ -31,7 +31,7 @@ from dezniro.control.pure_pursuit import PursuitParams
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, Timeline, layout
 from dezniro.errors import ScenarioError
 from dezniro.kinematics.pose2 import Pose2
-from dezniro.metrics import manipulation
+from dezniro.metrics import driving, manipulation
 from dezniro.metrics.record import MetricsRecord, family
 from dezniro.names import resolve, subtree_geoms
 from dezniro.plan.planners import PotentialConfig, PrmConfig, ReferenceConfig, RrtConfig
@@ -314,13 +314,14 @@ class FetchTask(SimulatedTask[FetchParams, FetchState, FetchMetrics], name="fetc
         i_dock = docked_index(log, state.aim, p.dock.tolerance_m, math.radians(p.dock.tolerance_deg),
                               state.base_qadr, state.base_dadr)
         arms = log["qpos"][:, list(state.arm_qadr)] - np.array(state.tucked)
-        driving = arms[: i_dock if i_dock is not None else len(t)]
+        before_dock = arms[: i_dock if i_dock is not None else len(t)]
         qfrc = log["qfrc_actuator"]
         contacts = {key: int(log[f"contacts/{key}"].max())
                     for key in ("arm_arm", "arm_table", "robot_arena", "robot_table")}
         base: dict[str, Any] = {}
         if i_dock is not None:
-            pos, yaw = log["pos/base/center"][i_dock, :2], yaw_of(log["quat/base/center"][i_dock])
+            pos = log["pos/base/center"][i_dock, :2]
+            yaw = float(driving.yaw_of(log["quat/base/center"][i_dock:i_dock + 1])[0])
             base = dict(time_to_dock_s=round(float(t[i_dock]), 9),
                         dock_error_m=float(np.hypot(*(pos - [state.nominal.x_m, state.nominal.y_m]))),
                         dock_heading_error_deg=math.degrees(abs(wrap(yaw - state.nominal.yaw_rad))),
@@ -330,7 +331,7 @@ class FetchTask(SimulatedTask[FetchParams, FetchState, FetchMetrics], name="fetc
             plan=state.planned.metrics,
             docked=i_dock is not None,
             duration_s=round(float(t[-1]), 9),
-            arm_hold_error_driving_rad=float(np.abs(driving).max()) if driving.size else 0.0,
+            arm_hold_error_driving_rad=float(np.abs(before_dock).max()) if before_dock.size else 0.0,
             object=manipulation.measure(log, probes(p), state.target_xy_m, p.control_dt_s),
             arm_arm_contacts=contacts["arm_arm"], arm_table_contacts=contacts["arm_table"],
             robot_arena_contacts=contacts["robot_arena"], robot_table_contacts=contacts["robot_table"],
@@ -375,12 +376,6 @@ def probes(p: FetchParams) -> manipulation.Probes:
     """What the manipulation metrics watch: the goal's object, the table, the floor, the pads."""
     return manipulation.Probes(object=p.goal.object, support=table.SUPPORT_GEOM, floor=table.FLOOR_GEOM,
                                grippers={side: pad_geoms(side) for side in ARMS})
-
-
-def yaw_of(quat: NDArray[np.float64]) -> float:
-    """The heading [rad] of a quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in quat)
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def arm_reference(plan: PassPlan, side: str) -> Any:
