@@ -15,8 +15,8 @@ simulation state alone:
   mink solves them for the arms of the robot as MuJoCo has it then (its base's measured position, heading
   and tilt). First each arm moves from its tuck to Baxter's neutral pose (``untuck_s``, in joint space),
   then the steps play as in the table scene, from there.
-- ``FetchArm`` and ``FetchGripper`` (each arm and gripper): hold the tuck until the plan exists, then play
-  it. The arms' weight is carried through their joints: gravity feed-forward on the position servos
+- ``FetchGroup`` (each arm and gripper, ``fetch_arm``/``fetch_gripper``): hold the tuck (open) until the
+  plan exists, then play it. The arms' weight is carried through their joints: gravity feed-forward on the position servos
   (``ArmSequence(gravity=True)``), never a force on the bodies that would lift the robot.
 """
 
@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -221,32 +222,22 @@ class PassPlan:
         self.timelines = out
 
 
-class FetchArm:
-    """One arm (``left_arm``/``right_arm``): the tuck until the pass is solved, then its timeline, through the
-    position servos with the arm's gravity fed forward."""
+class Playing(Protocol):
+    """What ``FetchGroup`` plays: an ``ArmSequence`` or a ``GripperSequence``."""
 
-    def __init__(self, side: str, plan: PassPlan) -> None:
-        self.side, self.plan = side, plan
-        self.sequence = ArmSequence(side, Timeline(), plan.q_tuck[plan.idx[side]].copy(), gravity=True)
+    timeline: Timeline
 
-    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self.plan.reset(model, data)
-        self.sequence.timeline = Timeline()
-        self.sequence.reset(model, data)
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None: ...
 
-    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
-        self.plan.update(data)
-        if self.plan.timelines is not None and not self.sequence.timeline.moves:
-            self.sequence.timeline = self.plan.timelines[self.side]
-        return self.sequence(data)
+    def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]: ...
 
 
-class FetchGripper:
-    """One gripper: open until the pass is solved, then its commands."""
+class FetchGroup:
+    """One arm or gripper group: ``sequence`` with an empty timeline (the arm holds its tuck, the gripper
+    stays open) until the pass is solved, then with its side's timeline."""
 
-    def __init__(self, side: str, plan: PassPlan) -> None:
-        self.side, self.plan = side, plan
-        self.sequence = GripperSequence(Timeline())
+    def __init__(self, side: str, plan: PassPlan, sequence: Playing) -> None:
+        self.side, self.plan, self.sequence = side, plan, sequence
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self.plan.reset(model, data)
@@ -255,6 +246,16 @@ class FetchGripper:
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
         self.plan.update(data)
-        if self.plan.timelines is not None and not self.sequence.timeline.gripper:
+        if self.plan.timelines is not None and self.sequence.timeline is not self.plan.timelines[self.side]:
             self.sequence.timeline = self.plan.timelines[self.side]
         return self.sequence(data)
+
+
+def fetch_arm(side: str, plan: PassPlan) -> FetchGroup:
+    """An arm (``left_arm``/``right_arm``) through its position servos, its gravity fed forward."""
+    return FetchGroup(side, plan, ArmSequence(side, Timeline(), plan.q_tuck[plan.idx[side]].copy(), gravity=True))
+
+
+def fetch_gripper(side: str, plan: PassPlan) -> FetchGroup:
+    """A gripper (``left_gripper``/``right_gripper``)."""
+    return FetchGroup(side, plan, GripperSequence(Timeline()))

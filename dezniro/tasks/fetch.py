@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dezniro import plots
-from dezniro.control.fetch import Docking, DockingDrive, FetchArm, FetchGripper, PassPlan, settled, wrap
+from dezniro.control.fetch import Docking, DockingDrive, PassPlan, fetch_arm, fetch_gripper, settled, wrap
 from dezniro.control.plugin import GripperReference, Handout, JointReference, PathReference
 from dezniro.control.pure_pursuit import PursuitParams
 from dezniro.control.sequence import ArmSequence, GripperSequence, StepConfig, Timeline, layout
@@ -291,8 +291,8 @@ class FetchTask(SimulatedTask[FetchParams, FetchState, FetchMetrics], name="fetc
         controllers: dict[str, Controller] = {"base": DockingDrive(path, pursuit, pass_plan)}
         handouts = {"base": Handout(reference=lambda t: PathReference(path.copy()))}
         for side in ARMS:
-            controllers[f"{side}_arm"] = FetchArm(side, pass_plan)
-            controllers[f"{side}_gripper"] = FetchGripper(side, pass_plan)
+            controllers[f"{side}_arm"] = fetch_arm(side, pass_plan)
+            controllers[f"{side}_gripper"] = fetch_gripper(side, pass_plan)
             handouts[f"{side}_arm"] = Handout(reference=arm_reference(pass_plan, side))
             handouts[f"{side}_gripper"] = Handout(reference=gripper_reference(pass_plan, side))
         watch = watched_contacts(model, probes(p))
