@@ -230,11 +230,14 @@ class ArmSequence:
 
     def __call__(self, data: mujoco.MjData) -> NDArray[np.float64]:
         q, qd, qdd = self.reference(data.time)
-        self._qacc[self._dofs] = qdd
-        mujoco.mj_mulM(self._model, data, self._tau, self._qacc)
+        command = self._kv * qd
+        if qdd.any():  # holding (before, between and after the moves) needs no inertia term: M·0 adds zeros
+            self._qacc[self._dofs] = qdd
+            mujoco.mj_mulM(self._model, data, self._tau, self._qacc)
+            command = command + self._tau[self._dofs]
         if self.gravity:
-            return q + (self._kv * qd + self._tau[self._dofs] + data.qfrc_bias[self._dofs]) / self._kp
-        return q + (self._kv * qd + self._tau[self._dofs]) / self._kp
+            command = command + data.qfrc_bias[self._dofs]
+        return q + command / self._kp
 
 
 class GripperSequence:

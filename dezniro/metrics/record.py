@@ -80,8 +80,13 @@ class MetricsRecord:
                                 for n in cls.names()))
 
 
+_HINTS: dict[type, dict[str, Any]] = {}  # per class: its hints never change, and every field written asks
+
+
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
 
 
 def _record_types(cls: type, name: str) -> list[type[MetricsRecord]]:
@@ -100,6 +105,15 @@ def _unwrap(hint: Any) -> list[Any]:
 
 
 def _names(cls: type[MetricsRecord]) -> tuple[str, ...]:
+    if cls not in _NAMES:
+        _NAMES[cls] = _derive_names(cls)
+    return _NAMES[cls]
+
+
+_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _derive_names(cls: type[MetricsRecord]) -> tuple[str, ...]:
     out: list[str] = []
     for f in dataclasses.fields(cls):
         template = f.metadata.get("family")
