@@ -168,10 +168,12 @@ def plot_cspace(original: Any, width_m: float, out_dir: Path) -> str:
     return save(fig, out_dir / "cspace.png")
 
 
-def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path, margin: float = 0.0) -> list[str]:
+def plot_plan(params: Any, original: Any, plan: Any, out_dir: Path, margin: float = 0.0,
+              cspace_figure: bool = True) -> list[str]:
     """The planner's figure: its samples, roadmap, trees or force field, the raw and the final path, on the
-    C-space dilated by the robot and twice the safety ``margin`` [m]."""
-    files = [plot_cspace(original, params.robot.width_m, out_dir)]
+    C-space dilated by the robot and twice the safety ``margin`` [m]; with ``cspace_figure``, the planning
+    lab's Task A figure too (``plot_cspace``)."""
+    files = [plot_cspace(original, params.robot.width_m, out_dir)] if cspace_figure else []
     cspace = dilate(original, params.robot.footprint, params.robot.width_m + 2 * margin)
     from matplotlib.collections import LineCollection
 

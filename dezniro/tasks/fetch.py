@@ -362,8 +362,10 @@ class FetchTask(SimulatedTask[FetchParams, FetchState, FetchMetrics], name="fetc
         state = outcome.state
         assert isinstance(state, FetchState)
         planned = state.planned
+        # the plan on its C-space and the drive; the planning lab's Task A figure (the map's two dilations) is
+        # the plan scenarios' (0.3-0.5 s of a fetch's run)
         files = plots.plot_plan(state.plan_params, planned.original, planned.plan, out_dir,
-                                params.drive.safety_margin_m)
+                                params.drive.safety_margin_m, cspace_figure=False)
         if outcome.log:
             write_path_csv(out_dir / "path.csv", planned.plan.path)
             files.append("path.csv")
