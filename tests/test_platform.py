@@ -29,7 +29,7 @@ KEYS = {
     "plan": ("plan-prm", "duration_s=10.0", "prm.samples=300", "roadmap_nodes"),
     "drive": ("drive-prm", "model.scene='denir/scene.xml'", "drive.speed_m_s=0.8", "time_to_goal_s"),
     "drive-compare": ("drive-compare", "duration_s=10.0", "drives.6='drive-rrt-connect'", "drive_7_path_length_m"),
-    "fetch": ("fetch-brick", "model.scene='arm3/scene.xml'", "drive.speed_m_s=0.8", "time_to_dock_s"),
+    "fetch": ("fetch-brick", "model.scene='arm3/scene.xml'", "prm.samples=1000", "roadmap_nodes"),
     "manipulate": ("brick-pass", "model.scene='arm3/scene.xml'", "bricks.0.mass_kg=0.25", "peak_torque_left_s1_Nm"),
     "velocity": ("velocity-circle", "goal.target='circle_red'", "reference.radius_m=0.08", "tcp_speed_error_rms_m_s"),
     "torque": ("table-wipe", "goal.target='circle_red'", "force.phases.0.force_n=[0.0, -7.0, -10.0]",
@@ -64,7 +64,7 @@ def test_a_key_the_task_reads_takes_effect(task):
         one = "rows=[{label = 'one', set = []}]"
         sc, changed = load(name, [one]), load(name, [one, used])
     if hasattr(sc.params, "duration_s"):  # shorter where the metric is still measured
-        short = {"arm-targets": None, "arm-gain-sweep": "duration_s=3.0", "drive": None, "fetch": None,
+        short = {"arm-targets": None, "arm-gain-sweep": "duration_s=3.0", "drive": None, "fetch": "duration_s=1.0",
                  "manipulate": "duration_s=8.0", "velocity": None, "torque": None, "example-hold": None}[task]
         if short:
             sc, changed = load(name, [short]), load(name, [used, short])
