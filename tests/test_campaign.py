@@ -167,7 +167,7 @@ def test_sweep_summary_and_pages(small_sweep):
     rates = [p["success_rate"] for p in summary["points"]]
     assert rates == [0.0, 1.0] and summary["points"][1]["success_rate_ci95"] == pytest.approx(list(wilson(2, 2)))
     assert "| [300,300,300] | 2 | 0 | 0 % [0, 66] |" in (out / "summary.md").read_text()
-    assert (out / "sweep_controller_kp.png").stat().st_size > 0
+    assert (out / "sweep_controller_kp.svg").stat().st_size > 0
     report = (out / "report.html").read_text()
     assert "sweep complete: 2 of 4 finished runs succeeded" in report and "run-00003/metrics.json" in report
     assert "run-00000/metrics.json" in (out / "index.html").read_text(), "a lean run's row links its metrics"
@@ -185,7 +185,7 @@ def test_a_sweeps_runs_are_lean_unless_asked_for_everything(small_sweep, tmp_pat
     one = make_plan("arm-pid", ["controller.kp=[[500.0, 500.0, 500.0]]"], "0..0")  # run-00002's point and seed
     run_sweep(one, LocalBackend(1), tmp_path, outputs="full")
     full = {p.name for p in (tmp_path / "run-00000").iterdir()}
-    assert {"trajectory.npz", "scene.mjb", "report.html", "scenario.toml", "joint_error.png"} <= full
+    assert {"trajectory.npz", "scene.mjb", "report.html", "scenario.toml", "joint_error.svg"} <= full
     same = json.loads((tmp_path / "run-00000" / "metrics.json").read_text())
     lean_metrics = json.loads((out / "run-00002" / "metrics.json").read_text())
     assert {k: v for k, v in same.items() if not k.endswith("_wall_s")} == {

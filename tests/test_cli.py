@@ -66,11 +66,12 @@ def test_help_and_list_never_load_the_physics(args):
 
 
 def test_a_run_loads_what_its_task_needs_and_nothing_else(tmp_path):
-    """A headless arm run loads MuJoCo and matplotlib for its plots, and none of what other tasks need: mink and
-    its QP solvers (IK), scipy's rotations, planners, optimiser and statistics, Ray, dm_control, Gymnasium."""
+    """A headless arm run loads MuJoCo, and none of what other tasks need: mink and its QP solvers (IK),
+    scipy's rotations, planners, optimiser and statistics, Ray, dm_control, Gymnasium; no plotting library
+    (its plots are SVG written by the package)."""
     loaded, proc = imported_by("arm-pid", "--no-video", "--out", str(tmp_path / "run"))
     assert (tmp_path / "run" / "metrics.json").is_file(), proc.stderr
-    assert loaded - {"imageio"} == {"mujoco", "matplotlib"}, loaded  # imageio: 16 ms, the video's writer
+    assert loaded - {"imageio"} == {"mujoco"}, loaded  # imageio: 16 ms, the video's writer
 
 
 def test_outputs_of_a_headless_run(tmp_path):
@@ -84,7 +85,7 @@ def test_outputs_of_a_headless_run(tmp_path):
         assert key in traj.files
     assert traj["qpos"].shape == (len(traj["time"]), 3)
     np.testing.assert_allclose(np.linalg.norm(traj["quat/ee"], axis=1), 1.0)
-    assert (out / "joint_error.png").stat().st_size > 0
+    assert (out / "joint_error.svg").stat().st_size > 0
     assert not (out / "video.mp4").exists()
     assert not list(out.glob(".*partial*"))
 

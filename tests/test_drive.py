@@ -6,6 +6,7 @@ import math
 import re
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -302,7 +303,9 @@ def test_compare_ranks_by_time_and_judges_a_claim_either_way(tmp_path):
     assert table.index("`drive-waypoints-2`") < table.index("`drive-waypoints-1`") and "**disagrees**" in table
     rows = (out / "drive_compare.csv").read_text().strip().splitlines()
     assert len(rows) == 3 and rows[1].startswith("1,drive-waypoints-2,")
-    assert (out / "drive_compare.png").stat().st_size > 10_000
+    labels = [g.get("data-label").split(":")[0] for g in ET.parse(out / "drive_compare.svg").iter(
+        "{http://www.w3.org/2000/svg}g") if g.get("class") == "series"]
+    assert labels == ["drive-waypoints-2", "drive-waypoints-1"], "every track drawn, fastest first"
 
 
 def test_compare_refuses_what_it_cannot_compare(tmp_path):

@@ -255,20 +255,23 @@ def test_a_full_disk_while_the_results_are_written_keeps_nothing(tmp_path, monke
 
 
 def test_a_full_disk_while_a_plot_is_written_keeps_nothing(tmp_path, monkeypatch, capsys):
-    """The plot's own temporary file included (a plot left behind was the defect)."""
-    import matplotlib.figure
+    """The plots written before the disk filled included (a plot left behind was the defect)."""
+    from dezniro import svg
 
-    real = matplotlib.figure.Figure.savefig
+    real = svg.write_text_atomic
+    written = []
 
-    def half_then_full(self, fname, *args, **kwargs):
-        real(self, fname, *args, **kwargs)  # the temporary file exists, then the disk fills
-        raise OSError(errno.ENOSPC, "No space left on device")
+    def one_then_full(path, text):
+        if written:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        real(path, text)  # the first plot is complete, then the disk fills
+        written.append(path)
 
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", half_then_full)
+    monkeypatch.setattr(svg, "write_text_atomic", one_then_full)
     out = tmp_path / "o"
     assert cli.main(["arm-pid", "--out", str(out), "--no-video"]) == 1
     assert "No space left on device" in capsys.readouterr().err
-    assert _no_run_left(out)
+    assert written and _no_run_left(out)
 
 
 def test_the_folder_deleted_mid_run_is_one_line(tmp_path, monkeypatch, capsys):

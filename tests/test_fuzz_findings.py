@@ -101,8 +101,8 @@ def test_a_refused_folder_is_left_as_it_was(tmp_path, capsys):
 
 
 def test_a_home_that_cannot_be_written_keeps_the_error_one_line(tmp_path):
-    """matplotlib's warnings about its config folder (HOME not writable) would make an exit-2 message three
-    lines: the package gives matplotlib a private folder first."""
+    """A HOME that cannot be written (where a library would make its config or cache folder, and warn that it
+    cannot) keeps an exit-2 message one line."""
     env = {k: v for k, v in os.environ.items() if k not in ("MPLCONFIGDIR", "XDG_CONFIG_HOME", "XDG_CACHE_HOME")}
     env["HOME"] = "/etc/hostname"  # a file: no folder can be made under it, even by root
     proc = subprocess.run([*EXE, "arm-pid", "--set", "duration_s=-1"], capture_output=True, text=True, env=env,

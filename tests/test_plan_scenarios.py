@@ -49,8 +49,8 @@ def test_path_csv_and_plots(tmp_path):
     m = report.metrics
     assert m["path_length_m"] == pytest.approx(np.linalg.norm(np.diff(path, axis=0), axis=1).sum(), abs=1e-5)
     assert 1.0 <= m["length_ratio"] < 1.15 and m["roadmap_edges"] > 0 and m["samples_drawn"] == 2000
-    for png in ("cspace.png", "plan.png"):
-        assert (tmp_path / png).stat().st_size > 0
+    for figure in ("cspace.svg", "plan.svg"):
+        assert (tmp_path / figure).stat().st_size > 0
 
 
 def test_same_seed_same_plan(run_twice):

@@ -149,7 +149,7 @@ def test_index_lists_every_run_newest_first_with_thumbnails(runs):
     text = (runs / "index.html").read_text()
     assert text.index("bad/report.html") < text.index("ok/report.html"), "bad finished last: it comes first"
     assert "ok/poster.png" in text, "a run with a video shows its last frame"
-    assert "bad/joint_error.png" in text or "bad/ee_error.png" in text, "a run without one shows a plot"
+    assert "bad/joint_error.svg" in text or "bad/ee_error.svg" in text, "a run without one shows a plot"
 
 
 def test_an_index_html_that_is_not_ours_is_left_alone(tmp_path):
@@ -205,7 +205,7 @@ def test_report_in_a_real_browser(runs, tmp_path):
         images = b.evaluate("Promise.all(Array.from(document.images).map(i => i.decode().then("
                             "() => [i.getAttribute('src'), i.naturalWidth, i.naturalHeight],"
                             " () => [i.getAttribute('src'), 0, 0])))", await_promise=True)
-        plots = sorted(p.name for p in folder.glob("*.png") if p.name != "poster.png")
+        plots = sorted(p.name for p in folder.glob("*.svg"))
         assert sorted(i[0] for i in images) == plots
         assert all(w > 0 and h > 0 for _, w, h in images), images
         shot = iio.imread(b.screenshot())

@@ -63,7 +63,7 @@ def test_gain_sweep_outputs(tmp_path):
     summary = [line for line in table.splitlines() if re.match(r"\| \d+ \| [^|]+ \| [^|]+ \| [^|]+ \| [^|]+ \|$", line)]
     assert len(summary) == rows
     for joint in ("q0", "q1", "q2"):
-        assert (tmp_path / f"sweep_{joint}.png").stat().st_size > 0
+        assert (tmp_path / f"sweep_{joint}.svg").stat().st_size > 0
     m = json.loads((tmp_path / "metrics.json").read_text())
     # Each row's agreement in the table is the metric's, and both follow from the classes in the CSV.
     for i, line in enumerate(summary, start=1):

@@ -72,11 +72,20 @@ def key_metric(metrics: dict[str, Any], run: dict[str, Any]) -> str:
     return ""
 
 
+PLOT_SUFFIXES = (".svg", ".png")  # the runs' figures; PNG: those of runs written before the plots were SVG
+
+
+def plot_files(folder: Path) -> list[str]:
+    """The figures of a run folder by name (the video's poster is not one)."""
+    return sorted(p.name for p in folder.iterdir() if p.suffix in PLOT_SUFFIXES and p.name != POSTER
+                  and not p.name.startswith(".") and p.is_file()) if folder.is_dir() else []
+
+
 def thumbnail(folder: Path) -> str | None:
     """The video's poster frame, else the first plot, else None."""
     if (folder / POSTER).is_file():
         return POSTER
-    plots = sorted(p.name for p in folder.glob("*.png") if not p.name.startswith("."))
+    plots = plot_files(folder)
     return plots[0] if plots else None
 
 

@@ -1,7 +1,7 @@
 """``report.html``: one run folder as a page a person reads: what the scenario tried, whether each success
 criterion held and why, the video beside the plots, the scenario file as run, versions and times.
 
-Everything comes from the folder's own files (``metrics.json``, ``run.json``, ``scenario.toml``, the PNGs,
+Everything comes from the folder's own files (``metrics.json``, ``run.json``, ``scenario.toml``, the figures (SVG),
 Markdown tables, ``video.mp4``), so a report can be written again for any run folder. The page is static:
 inline CSS, no script, nothing from the network; the video and plots are the files beside it.
 """
@@ -13,7 +13,7 @@ from typing import Any
 
 from dezniro.io import write_text_atomic
 from dezniro.report.html import esc, family_of, fmt_value, markdown_to_html, page, unit_of
-from dezniro.report.index import read_json, runs_in, runs_table, verdict_of
+from dezniro.report.index import plot_files, read_json, runs_in, runs_table, verdict_of
 from dezniro.sim.video import POSTER
 
 REPORT = "report.html"
@@ -115,7 +115,7 @@ def render(run_dir: Path) -> str:
     if (run_dir / "video.mp4").is_file():
         poster = f" poster='{POSTER}'" if (run_dir / POSTER).is_file() else ""
         body.append(f"<h2>Video</h2><video id='video' controls preload='metadata' src='video.mp4'{poster}></video>")
-    plots = sorted(p.name for p in run_dir.glob("*.png") if p.name != POSTER and not p.name.startswith("."))
+    plots = plot_files(run_dir)
     if plots:
         body.append("<h2>Plots</h2>" + "".join(
             f"<figure><img class='plot' src='{esc(p)}' alt='{esc(p)}'><figcaption class='muted'>{esc(p)}"

@@ -6,7 +6,7 @@ was typically very slow in changing directions"). A claim names the drive that s
 should beat; MuJoCo's measurement agrees or it does not. Every drive is exactly a scenario a person could run
 alone; the runner runs them (on local workers,
 as every sweep's rows). Outputs: ``drive_compare.md``, ``drive_compare.csv``,
-``drive_compare.png``.
+``drive_compare.svg``.
 """
 
 from __future__ import annotations

@@ -516,8 +516,7 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
     contacts outline); a cell is under it when its centre is inside. With fewer than three points (an edge
     or corner down), the cells holding the points count. Ticks with four points in convex position (the
     sponge flat on the table: nearly all of them) are tested all at once with half-planes; the others one by
-    one with scipy's convex hull."""
-    from matplotlib.path import Path as Polygon
+    one against the half-planes of scipy's convex hull."""
     from scipy.spatial import ConvexHull, QhullError
 
     x0, x1, y0, y1 = w.region_m
@@ -555,7 +554,7 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
         except QhullError:  # collinear points: an edge down
             hull = None
         if hull is not None:
-            inside = Polygon(group[hull.vertices]).contains_points(centres)
+            inside = np.all(centres @ hull.equations[:, :2].T + hull.equations[:, 2] <= 0.0, axis=1)  # half-planes
         else:
             ix = np.floor((group[:, 0] - x0) / (x1 - x0) * nx).astype(int)
             iy = np.floor((group[:, 1] - y0) / (y1 - y0) * ny).astype(int)
