@@ -208,11 +208,35 @@ def bench_floors(prefix: str = "") -> dict[str, Any]:
             runs[name] = {"sim_s": sc.params.duration_s, "whole_s": whole, "floor_s": floor,
                           "ratio": whole / floor, "budget_s": (1.5 if task.name == "torque" else 2.0) * floor + 1.0}
         out["runs"] = runs
+        out["costs"] = {name: bench_run_costs(name) for name in COSTED if name in runs}
         out["torque_law"] = {name: bench_torque_cost(name) for name in ("wall-demolish", "table-wipe")
                              if name.startswith(prefix) or not prefix}
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return out
+
+
+COSTED = ("fetch-brick",)  # the scenarios whose run is split into physics and control (issue 26 asks for it)
+
+
+def bench_run_costs(name: str) -> dict[str, float]:
+    """Where one run's simulated loop spends its time, in this process: every group's controller per tick
+    (the fetch's IK at docking among them) against the rest of the tick (the episode's apply and integrate:
+    MuJoCo's steps and the trajectory logger), summed over the run [s]."""
+    sc, setup = _fresh(name)
+    ep, controller = setup.episode, setup.controller()
+    ep.reset(sc.seed)
+    controller.reset(ep.model, ep.data)
+    control = physics = 0.0
+    for _ in range(ep.n_ticks):
+        t0 = time.perf_counter()
+        command = controller(ep.data)
+        t1 = time.perf_counter()
+        ep.apply(command)
+        ep.integrate()
+        t2 = time.perf_counter()
+        control, physics = control + t1 - t0, physics + t2 - t1
+    return {"control_s": control, "physics_s": physics, "ticks": float(ep.n_ticks)}
 
 
 def bench_torque_cost(name: str) -> dict[str, float]:
@@ -230,14 +254,21 @@ def print_floors(r: dict[str, Any]) -> None:
     f = r["fixed"]
     print(f"\nfixed cost of a process: run-scenario --help {f['help_s']:.2f} s, --list {f['list_s']:.2f} s, "
           f"importing the runner and the task registry {f['import_runner_s']:.2f} s")
-    print("\n| scenario (simulated s) | whole run, headless [s] | physics floor [s] | ratio | budget [s] | |")
-    print("|---|---|---|---|---|---|")
+    print("\n| scenario (simulated s) | whole run, headless [s] | real time | physics floor [s] | ratio | budget [s] | |")
+    print("|---|---|---|---|---|---|---|")
     for name, x in r["runs"].items():
         if "floor_s" not in x:
             continue
         ok = "within" if x["whole_s"] <= x["budget_s"] else "OVER"
-        print(f"| {name} ({x['sim_s']:.0f}) | {x['whole_s']:.2f} | {x['floor_s']:.2f} | {x['ratio']:.1f}x | "
-              f"{x['budget_s']:.2f} | {ok} |")
+        print(f"| {name} ({x['sim_s']:.0f}) | {x['whole_s']:.2f} | {x['sim_s'] / x['whole_s']:.1f}x | "
+              f"{x['floor_s']:.2f} | {x['ratio']:.1f}x | {x['budget_s']:.2f} | {ok} |")
+    for name, c in r.get("costs", {}).items():
+        x = r["runs"][name]
+        rest = x["whole_s"] - c["control_s"] - c["physics_s"]
+        print(f"\n{name}: {x['sim_s']:.0f} s simulated in {x['whole_s']:.2f} s, {x['sim_s'] / x['whole_s']:.1f}x real "
+              f"time (issue 26's target: ≥ 10x); its {c['ticks']:.0f} ticks in one process: physics and logging "
+              f"{c['physics_s']:.2f} s, the controllers {c['control_s']:.2f} s (the pass's IK at docking among "
+              f"them); the rest of the whole run (start, imports, planning, logging, files) {rest:.2f} s")
     for name, c in r.get("torque_law", {}).items():
         print(f"\ntorque law of {name} ({c['law']}, deciding every {c['control_dt_s'] * 1e3:.0f} ms): "
               f"{c['controller_us_per_physics_step']:.1f} µs of Python per physics step against a "

@@ -20,7 +20,6 @@ from typing import Literal
 import numpy as np
 import scipy.sparse
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 from scipy.spatial import cKDTree
 
 from dezniro.plan.graph import dijkstra
@@ -227,6 +226,8 @@ def lazy_query(
     def entry(a: int, b: int) -> int:
         i, j = min(a, b), max(a, b)
         return int(indptr[i] + np.flatnonzero(cols[indptr[i] : indptr[i + 1]] == j)[0])
+
+    from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra  # 0.1 s to import (scipy.sparse.linalg): lazy PRM's
 
     searches = 0
     while True:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
 from dezniro.plan.grid import Checker, OccupancyMap
 from dezniro.plan.paths import path_length, shortcut
@@ -58,6 +57,8 @@ def reference_path(
     s, g = index[sy, sx], index[gy, gx]
     if s < 0 or g < 0:
         return np.zeros((0, 2))
+    from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra  # 0.1 s to import: the runs that need it
+
     dist, pred = csgraph_dijkstra(graph, directed=False, indices=s, return_predecessors=True)
     if not np.isfinite(dist[g]):
         return np.zeros((0, 2))
