@@ -56,7 +56,7 @@ def test_feedforward_beats_the_retuned_pid(tmp_path):
 
 def test_gain_sweep_outputs(tmp_path):
     runner.execute(load("arm-gain-sweep"), tmp_path, video=False)
-    rows = 10  # the lab's 8 and the 2 its text adds
+    rows = 12  # the lab's 8 and the 4 its text adds
     lines = list(csv.DictReader(io.StringIO((tmp_path / "gain_sweep.csv").read_text())))
     assert len(lines) == rows * 3
     table = (tmp_path / "gain_sweep.md").read_text()
@@ -85,12 +85,16 @@ def test_gain_sweep_outputs(tmp_path):
 
 
 def test_payload_sweep_rows_are_the_labs_table_4(tmp_path):
-    """All four rows of the lab's Table 4 with per-joint gains; the unloaded gains cannot hold the payload
-    (the joint ends short by most of its step), the Kd = 0 row oscillates, the retuned row is stable."""
+    """All four rows of the lab's Table 4 with per-joint gains, and the two of its text; the unloaded gains
+    cannot hold the payload (the joint ends short by most of its step), the Kd = 0 row oscillates, the retuned
+    row is stable; P doubled from the Kd = 0 row still oscillates, P halved cannot hold the payload."""
     report = runner.execute(load("arm-payload-sweep"), tmp_path, video=False)
     assert report.exit_code == 0, report.metrics.get("reason")
     m = report.metrics
-    assert m["rows"] == 4
+    assert m["rows"] == 6
+    assert m["row_5_agrees_with_lab"] and not m["row_5_q1_settled"]
+    assert m["row_6_agrees_with_lab"] and m["row_6_q1_steady_state_error_rad"] > m["row_2_q1_steady_state_error_rad"]
+    assert m["row_6_q1_steady_state_error_rad"] > 0.5  # most of the 1.14 rad step short
     assert m["row_1_q1_steady_state_error_rad"] > 0.5  # 30 kg against Kp = 500: most of a 1.14 rad step short
     assert m["row_1_agrees_with_lab"] and m["row_2_agrees_with_lab"]
     assert m["row_4_unstable"] is False and m["row_4_q1_settled"] and m["row_4_q2_settled"]
@@ -98,7 +102,50 @@ def test_payload_sweep_rows_are_the_labs_table_4(tmp_path):
     assert "| 1 | 500/750, 500/750, 500/750 | insufficient torque to reach desired positions" in table
     assert "| 4 | 500/750, 30500/2600, 15000/1300 |" in table
     gains = np.load(tmp_path / "trajectory.npz")["gains"]
-    assert gains.shape == (4, 3, 3) and gains[3, 2].tolist() == [750.0, 2600.0, 1300.0]  # row 4's kd per joint
+    assert gains.shape == (6, 3, 3) and gains[3, 2].tolist() == [750.0, 2600.0, 1300.0]  # row 4's kd per joint
+
+
+def test_the_labs_payload_findings_hold_in_mujoco(tmp_path):
+    """The lab's joint error plots with 30 kg and the unloaded gains: joint 0 unaffected (its axis is vertical:
+    gravity puts no torque on it), joint 1's error about twice joint 2's. Read from the trajectory here, against
+    the metrics."""
+    report = runner.execute(load("arm-payload"), tmp_path, video=False)
+    m = report.metrics
+    criteria = {c["metric"]: c["held"] for c in json.loads((tmp_path / "run.json").read_text())["criteria"]}
+    assert criteria["held_joint_error_q0_rad"] and criteria["max_joint_error_ratio_q1_q2"]
+    traj = np.load(tmp_path / "trajectory.npz")
+    err = np.abs(traj["target/q_ref"] - traj["qpos"]).max(axis=0)
+    assert m["max_joint_error_ratio_q1_q2"] == pytest.approx(err[1] / err[2])
+    assert 1.5 < err[1] / err[2] < 2.5
+    assert m["held_joint_error_q0_rad"] < 0.02 * m["held_joint_error_q1_rad"]  # q0 held while q1 droops
+    # the unloaded arm on the same targets (the compared arm-pid) holds q0 too: the payload's effect on it is
+    # its inertia in the moves, not a steady error
+    assert m["baseline_held_joint_error_q0_rad"] < m["held_joint_error_q0_rad"] < 0.0175
+
+
+def test_the_labs_table_2_measured(tmp_path):
+    """Raising each gain alone from an overshooting row: the cells of Table 2 as MuJoCo shows them, checked
+    here from the rows' own step measures (metrics.json) against the table's words, by hand."""
+    report = runner.execute(load("arm-gain-effects"), tmp_path, video=False)
+    assert report.exit_code == 0, report.metrics.get("reason")
+    m = report.metrics
+    for j in ("q0", "q1", "q2"):
+        assert m[f"row_2_{j}_rise_time_s"] < m[f"row_1_{j}_rise_time_s"]  # Kp up: faster rise ...
+        assert m[f"row_2_{j}_overshoot_pct"] > m[f"row_1_{j}_overshoot_pct"] + 1  # ... more overshoot
+        assert m[f"row_3_{j}_overshoot_pct"] > m[f"row_1_{j}_overshoot_pct"] + 1  # Ki up: more overshoot
+        assert m[f"row_4_{j}_overshoot_pct"] < m[f"row_1_{j}_overshoot_pct"] - 1  # Kd up: less overshoot ...
+        assert m[f"row_4_{j}_settling_time_s"] < m[f"row_1_{j}_settling_time_s"]  # ... settles sooner
+        assert m[f"row_4_{j}_rise_time_s"] > 1.1 * m[f"row_1_{j}_rise_time_s"]  # but rises slower: not "minor"
+    for j in ("q1", "q2"):  # the joints gravity loads: Ki takes the droop away, Kp halves it
+        assert abs(m[f"row_3_{j}_steady_state_error_rad"]) < 0.1 * abs(m[f"row_1_{j}_steady_state_error_rad"])
+        assert abs(m[f"row_2_{j}_steady_state_error_rad"]) < 0.9 * abs(m[f"row_1_{j}_steady_state_error_rad"])
+    assert abs(m["row_1_q0_steady_state_error_rad"]) < 1e-6  # q0 has no droop to take away
+    assert m["effect_kp_rise_time_agreeing_joints"] == 3 and m["effect_kd_overshoot_agreeing_joints"] == 3
+    assert m["effect_kd_rise_time_agreeing_joints"] == 0
+    assert m["effect_ki_steady_state_error_agreeing_joints"] == 2
+    assert m["effects_judged"] == 12
+    table = (tmp_path / "gain_effects.md").read_text()
+    assert "| kd (row 4: 50/0/20) | overshoot | decrease |" in table and "3 of 3 joints" in table
 
 
 def test_payload_holding_torque_matches_the_labs_estimate(tmp_path):

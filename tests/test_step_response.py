@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from dezniro.errors import ScenarioError
 from dezniro.metrics.step_response import StepResponse, energy_growth, loop_energy, measure, row_classes
+from dezniro.paths import SCENARIOS_DIR
+from dezniro.tasks import load
+from dezniro.tasks.gain_sweep import agrees, direction
 
 
 def second_order(zeta, wn, t):
@@ -128,7 +132,6 @@ def test_a_pd_loop_only_loses_energy_and_a_diverging_row_is_a_result(tmp_path, m
     armature or torque limits is past the explicit controller's limit Kd·Δt/I < 2 (I ≈ 0.18 kg·m² on q2):
     it diverges, and the sweep records that as the row's result (unstable, when) instead of crashing."""
     from dezniro.scenes import asset
-    from dezniro.tasks import load
     from dezniro.tasks.arm import ArmTargetsTask
     from dezniro.tasks.base import run_row
     from dezniro.tasks.gain_sweep import row_arrays, row_scenario
@@ -154,3 +157,44 @@ def test_a_pd_loop_only_loses_energy_and_a_diverging_row_is_a_result(tmp_path, m
     assert len(arrays["time"]) == round(3.0 / 0.002) + 1 and np.all(np.isfinite(arrays["qpos"]))
     measured = [measure(arrays["time"], arrays["qpos"][:, j], float(arrays["target/q_ref"][-1, j])) for j in range(3)]
     assert row_classes(measured, 2.0, diverged=True) == ("unstable",)
+
+
+@pytest.mark.parametrize("measure,before,after,expected", [
+    ("rise_time", 0.40, 0.20, "decrease"), ("rise_time", 0.40, 0.42, "small change"),
+    ("rise_time", 0.40, 0.60, "increase"), ("overshoot", 0.0, 0.5, "small change"),
+    ("overshoot", 16.0, 30.0, "increase"), ("overshoot", 16.0, 0.2, "decrease"),
+    ("settling_time", 2.0, math.inf, "increase"), ("settling_time", math.inf, 2.0, "decrease"),
+    ("settling_time", math.inf, math.inf, None), ("rise_time", None, 0.3, None),
+    ("steady_state_error", 0.13, 3e-5, "eliminate"), ("steady_state_error", 0.13, 0.06, "decrease"),
+    ("steady_state_error", 1e-9, 4e-4, "increase"), ("steady_state_error", 1e-9, 1e-12, "small change"),
+])
+def test_a_change_in_a_step_measure_is_named_as_table_2_names_it(measure, before, after, expected):
+    assert direction(measure, before, after, 0.1) == expected
+
+
+def test_an_eliminated_error_has_decreased_too():
+    assert agrees("decrease", "eliminate") and agrees("eliminate", "eliminate")
+    assert not agrees("eliminate", "decrease") and not agrees("small change", None)
+
+
+@pytest.mark.parametrize("effects,key,why", [
+    ("base = 9\nkp = { row = 2, rise_time = 'decrease', overshoot = 'increase', settling_time = 'small change', "
+     "steady_state_error = 'decrease' }", "sweep.effects.base", "expected a row number 1..4"),
+    ("base = 1\nkp = { row = 3, rise_time = 'decrease', overshoot = 'increase', settling_time = 'small change', "
+     "steady_state_error = 'decrease' }", "sweep.effects.kp.row", "above the base row's"),
+    ("base = 1\nkd = { row = 2, rise_time = 'decrease', overshoot = 'increase', settling_time = 'small change', "
+     "steady_state_error = 'decrease' }", "sweep.effects.kd.row", "changes only kd"),
+    ("base = 1\nkp = { row = 2, rise_time = 'faster', overshoot = 'increase', settling_time = 'small change', "
+     "steady_state_error = 'decrease' }", "sweep.effects.kp.rise_time", "decrease"),
+])
+def test_table_2s_rows_must_raise_one_gain_alone(tmp_path, effects, key, why):
+    """A row named for a gain's effect that is not the base with that gain raised (and nothing else) is a
+    one-line error naming the key."""
+    text = (SCENARIOS_DIR / "arm-gain-effects.toml").read_text()
+    text = re.sub(r"\[sweep\.effects\].*?\n\n", f"[sweep.effects]\n{effects}\n\n", text, flags=re.S)
+    path = tmp_path / "effects.toml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as err:
+        load(str(path))
+    message = str(err.value)
+    assert "\n" not in message and key in message and why in message, message

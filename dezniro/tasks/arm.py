@@ -187,6 +187,7 @@ class BaselineMetrics(MetricsRecord):
     baseline_max_target_error_m: float | None
     tracking_error_ratio: float
     max_gain_ratio: float
+    baseline_held_joint_error_rad: Mapping[str, float | None] = family("baseline_held_joint_error_{}_rad")
 
 
 @dataclass(frozen=True)
@@ -198,7 +199,10 @@ class ArmMetrics(MetricsRecord):
     saturation_fraction: float
     max_contacts: int
     duration_s: float
+    max_joint_error_ratio_q1_q2: float | None  # the shoulder's largest joint error over the elbow's
     targets: Mapping[str, TargetMetrics] = family("target_{}_")
+    max_joint_error_rad: Mapping[str, float] = family("max_joint_error_{}_rad")  # |q_ref − q| over the run
+    held_joint_error_rad: Mapping[str, float | None] = family("held_joint_error_{}_rad")  # over the holds
     peak_torque_Nm: Mapping[str, float] = family("peak_torque_{}_Nm")
     final_error_rad: Mapping[str, float] = family("final_error_{}_rad")
     step: StepMetrics | None = None
@@ -326,9 +330,12 @@ class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name
         err = np.linalg.norm(ee - target_xyz, axis=1)
         ctrl = log["ctrl"]
         targets: dict[str, TargetMetrics] = {}
+        joint_err = np.abs(q_ref - log["qpos"])
+        held = np.zeros(n, dtype=bool)  # every target's settle window
         for i in range(len(p.targets.xyz_m)):
             end = (i + 1) * period
             window = (time >= end - p.targets.settle_window_s - 1e-9) & (time <= end + 1e-9) & (target_idx == i)
+            held |= window
             # The torque each motor gives to hold the target: its mean over the settle window.
             targets[str(i + 1)] = TargetMetrics(
                 float(err[window].max()) if window.any() else None,
@@ -346,7 +353,7 @@ class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name
             ours = p.controller
             ratios = [x / y for x, y in zip(ours.kp + ours.kd, state.baseline_gains) if y > 0]
             baseline = BaselineMetrics(b.rms_tracking_error_m, b.max_target_error_m, rms / b.rms_tracking_error_m,
-                                       float(max(ratios)))
+                                       float(max(ratios)), dict(b.held_joint_error_rad))
             references["baseline/pos/ee"] = base.log["pos/ee"]
         metrics = ArmMetrics(
             max_target_error_m=worst,
@@ -354,7 +361,12 @@ class ArmTargetsTask(SimulatedTask[ArmTargetsParams, ArmState, ArmMetrics], name
             saturation_fraction=float(np.mean(np.any(np.abs(ctrl) >= state.torque_limits - 1e-9, axis=1))),
             max_contacts=int(log["ncon"].max()),
             duration_s=round(float(time[-1]), 9),
+            max_joint_error_ratio_q1_q2=(float(joint_err[:, 1].max() / joint_err[:, 2].max())
+                                         if joint_err[:, 2].max() > 0 else None),
             targets=targets,
+            max_joint_error_rad={joint: float(joint_err[:, j].max()) for j, joint in enumerate(JOINTS)},
+            held_joint_error_rad={joint: float(joint_err[held, j].max()) if held.any() else None
+                                  for j, joint in enumerate(JOINTS)},
             peak_torque_Nm={joint: float(np.abs(ctrl[:, j]).max()) for j, joint in enumerate(JOINTS)},
             final_error_rad={joint: float(q_ref[-1, j] - log["qpos"][-1, j]) for j, joint in enumerate(JOINTS)},
             step=step_metrics(time, log["qpos"], q_ref[-1]) if is_step(p.targets) else None,

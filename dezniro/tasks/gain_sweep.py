@@ -74,6 +74,41 @@ class GainRow:
         return gain if isinstance(gain, tuple) else (gain, gain, gain)
 
 
+Direction = Literal["decrease", "increase", "small change", "eliminate"]
+MEASURES = ("rise_time", "overshoot", "settling_time", "steady_state_error")  # Table 2's columns
+GAINS = ("kp", "ki", "kd")
+OVERSHOOT_SMALL_PCT = 1.0  # overshoot moves in percentage points: under 1 point is a small change
+ERROR_FLOOR_RAD = 1e-4  # a steady-state error below this is none (nothing to eliminate or to grow)
+
+
+@dataclass(frozen=True)
+class GainEffect:
+    """A row that raises one gain of the base row (and changes nothing else), with what the lab's Table 2
+    says raising that gain does to each step measure (its "no effect in theory" is a small change)."""
+
+    row: int = field(metadata={"min": 1, "max": 1000})
+    rise_time: Direction
+    overshoot: Direction
+    settling_time: Direction
+    steady_state_error: Direction
+
+
+@dataclass(frozen=True)
+class EffectsConfig:
+    """The lab's Table 2 measured: the ``base`` row, and for each gain a row raising it alone. A change within
+    ``small_change`` of the base's value (a fraction; for overshoot, within 1 percentage point) is small."""
+
+    base: int = field(metadata={"min": 1, "max": 1000})
+    kp: GainEffect | None = None
+    ki: GainEffect | None = None
+    kd: GainEffect | None = None
+    small_change: float = field(default=0.1, metadata={"gt": 0.0, "max": 1.0, "unit": "1"})
+
+    def raised(self) -> dict[str, GainEffect]:
+        """The gains with a row, in Table 2's order."""
+        return {g: e for g, e in (("kp", self.kp), ("ki", self.ki), ("kd", self.kd)) if e is not None}
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """The step target, the rows, which row the video shows, how many worker processes (0: one per core), and
@@ -86,11 +121,29 @@ class SweepConfig:
     video_row: int = field(default=0, metadata={"min": 0, "max": 1000})  # 0: the last row
     jobs: int = field(default=0, metadata={"min": 0, "max": 64})
     slow_settling_s: float = field(default=2.0, metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
+    effects: EffectsConfig | None = None
 
     def check(self) -> tuple[str, str] | None:
-        """The video row must exist."""
+        """The video row must exist; each effect's row must raise its gain alone from the base row."""
         if self.video_row > len(self.rows):
             return "video_row", f"expected a row number 1..{len(self.rows)} (or 0 for the last), got {self.video_row}"
+        if self.effects is None:
+            return None
+        n = len(self.rows)
+        if self.effects.base > n:
+            return "effects.base", f"expected a row number 1..{n}, got {self.effects.base}"
+        base = self.rows[self.effects.base - 1]
+        for gain, effect in self.effects.raised().items():
+            key = f"effects.{gain}.row"
+            if effect.row > n:
+                return key, f"expected a row number 1..{n}, got {effect.row}"
+            row = self.rows[effect.row - 1]
+            for other in GAINS:
+                ours, theirs = row.per_joint(getattr(row, other)), base.per_joint(getattr(base, other))
+                if other == gain and not all(a > b for a, b in zip(ours, theirs)):
+                    return key, f"expected a row whose {other} is above the base row's on every joint"
+                if other != gain and ours != theirs:
+                    return key, f"expected a row that changes only {gain} from the base row ({other} differs)"
         return None
 
 
@@ -210,14 +263,81 @@ class GainRowMetrics(MetricsRecord):
 
 
 @dataclass(frozen=True)
+class EffectMetrics(MetricsRecord):
+    """One cell of Table 2 (a gain raised, a measure): on how many joints the measured change is the one
+    Table 2 names."""
+
+    agreeing_joints: int
+
+
+@dataclass(frozen=True)
 class GainSweepMetrics(MetricsRecord):
-    """The gain table's metrics."""
+    """The gain table's metrics; with ``effects``, Table 2's cells (``effect_<gain>_<measure>_``) and how
+    many of them hold on every joint."""
 
     rows: int
     rows_settled: int
     rows_agreeing: int
     rows_disagreeing: int
     row: Mapping[str, GainRowMetrics] = family("row_{}_")
+    effects_agreeing: int | None = None
+    effects_judged: int | None = None
+    effect: Mapping[str, EffectMetrics] = family("effect_{}_")
+
+
+def measured_value(r: StepResponse, measure: str) -> float | None:
+    """A step measure by Table 2's name; a settling time that never comes is infinite (None: undefined)."""
+    if measure == "rise_time":
+        return r.rise_time_s
+    if measure == "overshoot":
+        return r.overshoot_pct
+    if measure == "settling_time":
+        return (r.settling_time_s if r.settled and r.settling_time_s is not None else math.inf
+                ) if r.overshoot_pct is not None else None
+    return abs(r.steady_state_error_rad)
+
+
+def direction(measure: str, before: float | None, after: float | None, small: float) -> Direction | None:
+    """How a measure changed from the base row to the raised one (None: undefined in either)."""
+    if before is None or after is None or (math.isinf(before) and math.isinf(after)):
+        return None
+    if math.isinf(before) or math.isinf(after):
+        return "decrease" if math.isinf(before) else "increase"
+    if measure == "steady_state_error":
+        if before <= ERROR_FLOOR_RAD and after <= ERROR_FLOOR_RAD:
+            return "small change"
+        if before > ERROR_FLOOR_RAD and (after <= ERROR_FLOOR_RAD or after <= small * before):
+            return "eliminate"
+    change = after - before
+    if measure == "overshoot":
+        bound = OVERSHOOT_SMALL_PCT
+    else:
+        bound = small * abs(before)
+    if abs(change) <= bound:
+        return "small change"
+    return "increase" if change > 0 else "decrease"
+
+
+def agrees(claim: Direction, found: Direction | None) -> bool:
+    """Whether a measured change is the one claimed (an eliminated error has decreased too)."""
+    return found == claim or (claim == "decrease" and found == "eliminate")
+
+
+def effect_table(effects: EffectsConfig, responses: Sequence[Sequence[StepResponse]]
+                 ) -> dict[tuple[str, str], list[tuple[float | None, float | None, Direction | None]]]:
+    """For each (gain, measure) of Table 2: every joint's value in the base row and the raised one, and the
+    change between them."""
+    base = responses[effects.base - 1]
+    out: dict[tuple[str, str], list[tuple[float | None, float | None, Direction | None]]] = {}
+    for gain, effect in effects.raised().items():
+        raised = responses[effect.row - 1]
+        for measure in MEASURES:
+            cells = []
+            for b, a in zip(base, raised):
+                vb, va = measured_value(b, measure), measured_value(a, measure)
+                cells.append((vb, va, direction(measure, vb, va, effects.small_change)))
+            out[(gain, measure)] = cells
+    return out
 
 
 @dataclass(frozen=True)
@@ -283,8 +403,17 @@ class GainSweepTask(SweepTask[GainSweepParams, GainTable, GainSweepMetrics], nam
                         for j, r in zip(JOINTS, per_joint)})
         judged = [m.lab.agrees_with_lab for m in out.values() if m.lab is not None]
         settled = sum(all(r.settled for r in per_joint) for per_joint in responses)
-        metrics = GainSweepMetrics(rows=len(sweep.rows), rows_settled=settled, rows_agreeing=sum(judged),
-                                   rows_disagreeing=len(judged) - sum(judged), row=out)
+        effect: dict[str, EffectMetrics] = {}
+        if sweep.effects is not None:
+            raised = sweep.effects.raised()
+            for (gain, quantity), cells in effect_table(sweep.effects, responses).items():
+                claim = getattr(raised[gain], quantity)
+                effect[f"{gain}_{quantity}"] = EffectMetrics(sum(agrees(claim, found) for _, _, found in cells))
+        metrics = GainSweepMetrics(
+            rows=len(sweep.rows), rows_settled=settled, rows_agreeing=sum(judged),
+            rows_disagreeing=len(judged) - sum(judged), row=out,
+            effects_agreeing=sum(e.agreeing_joints == len(JOINTS) for e in effect.values()) if effect else None,
+            effects_judged=len(effect) if effect else None, effect=effect)
         references: dict[str, NDArray[np.float64]] = {
             "time": runs[0]["time"],
             "qpos": np.stack([r["qpos"] for r in runs]),
@@ -311,12 +440,41 @@ class GainSweepTask(SweepTask[GainSweepParams, GainTable, GainSweepMetrics], nam
         assert isinstance(table, GainTable)
         rows = params.sweep.rows
         files = write_tables(out_dir, rows, [list(r) for r in table.responses], list(table.classes))
+        if params.sweep.effects is not None:
+            files.append(write_effects(out_dir, params.sweep.effects, rows, table.responses))
         return files + plots.plot_sweep(list(table.runs), [row_label(i, r) for i, r in enumerate(rows)], JOINTS,
                                         out_dir)
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:
     return "n/a" if v is None else f"{v:.{digits}g}"
+
+
+UNITS = {"rise_time": "s", "overshoot": "%", "settling_time": "s", "steady_state_error": "rad"}
+
+
+def write_effects(out_dir: Path, effects: EffectsConfig, rows: tuple[GainRow, ...],
+                  responses: Sequence[Sequence[StepResponse]]) -> str:
+    """``gain_effects.md``: Table 2 as the lab wrote it beside what MuJoCo measures, a line per gain and
+    measure, each joint's value in the base row and the raised one with the change it shows."""
+    raised = effects.raised()
+    base_label = row_label(effects.base - 1, rows[effects.base - 1])
+    lines = [f"Base row {effects.base} ({base_label}); a change within {effects.small_change:.0%} of the base "
+             f"value (overshoot: {OVERSHOOT_SMALL_PCT:g} point) is small.", "",
+             "| raised | measure | Table 2 says | " + " | ".join(JOINTS) + " | agrees on |",
+             "|---|---|---|" + "---|" * len(JOINTS) + "---|"]
+    for (gain, measure), cells in effect_table(effects, responses).items():
+        row = raised[gain].row
+        claim = getattr(raised[gain], measure)
+        shown = []
+        for vb, va, found in cells:
+            text = ("∞" if v is not None and math.isinf(v) else _fmt(v) for v in (vb, va))
+            shown.append(f"{' → '.join(text)} {UNITS[measure]}: {found or 'undefined'}")
+        n = sum(agrees(claim, found) for _, _, found in cells)
+        lines.append(f"| {gain} (row {row}: {row_label(row - 1, rows[row - 1])}) | {measure.replace('_', ' ')} | "
+                     f"{claim} | " + " | ".join(shown) + f" | {n} of {len(cells)} joints |")
+    write_text_atomic(out_dir / "gain_effects.md", "\n".join(lines) + "\n")
+    return "gain_effects.md"
 
 
 def write_tables(
