@@ -147,6 +147,7 @@ class PotentialConfig:
     goal_tolerance_m: float = field(default=0.2, metadata={"gt": 0.0, "max": 5.0, "unit": "m"})
     stall_window: int = field(default=40, metadata={"min": 2, "max": 1_000_000})
     stall_distance_m: float = field(default=0.1, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
+    attraction: potential.Attraction = "constant"
 
 
 @dataclass(frozen=True)
@@ -215,7 +216,7 @@ def plan_potential(c: PotentialConfig, space: Space, start: Start, goal: Start, 
                    rng: np.random.Generator) -> Plan:
     """Descend the potential field from start; a stall, collision or step limit is a failure with where."""
     params = potential.FieldParams(c.k_att, c.k_rep, c.variant, c.step_m, c.max_steps, c.influence_m,
-                                   c.goal_tolerance_m, c.stall_window, c.stall_distance_m)
+                                   c.goal_tolerance_m, c.stall_window, c.stall_distance_m, c.attraction)
     fieldmap = potential.PotentialField(space.cspace, goal, params)
     trajectory, outcome = fieldmap.descend(start)
     if outcome == "goal":  # the field steps on the pixel C-space: its path checked as every other planner's

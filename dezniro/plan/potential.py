@@ -1,12 +1,15 @@
 """Potential-field planning, as the planning lab writes it.
 
-Force at x: constant-magnitude attraction towards the goal plus repulsion from the C-space obstacle pixels
-within ``influence_m``::
+Force at x: attraction towards the goal plus repulsion from the C-space obstacle pixels within
+``influence_m``::
 
-    F(x) = K_att · (g − x)/|g − x|  −  K_rep · (1/N) Σ_i x̂_i / d_i^p
+    F(x) = K_att · (g − x)/|g − x|  −  K_rep · (1/N) Σ_i x̂_i / d_i^p        (attraction "constant")
+    F(x) = K_att · (g − x)/|g − x|² −  K_rep · (1/N) Σ_i x̂_i / d_i^p        (attraction "inverse-square")
 
 with x̂_i the unit vector from x to obstacle pixel i, d_i its distance, N the number of those pixels, and
-p = 1 (the lab's linear variant) or p = 2 (quadratic). The robot steps ``step_m`` along F each iteration.
+p = 1 (the lab's linear variant) or p = 2 (quadratic). The constant attraction is the lab sheet's; the
+lab's code divides the vector to the goal by its squared length (``inverse-square``: an attraction of
+magnitude K_att/|g − x|, weak far from the goal and strong near it). The robot steps ``step_m`` along F each iteration.
 It stops at the goal, on a collision, at the step limit, or when it stalls: it moved less than
 ``stall_distance_m`` over the last ``stall_window`` steps (a local minimum, where F ≈ 0 or oscillates).
 """
@@ -23,6 +26,7 @@ from numpy.typing import NDArray
 from dezniro.plan.grid import OccupancyMap
 
 Variant = Literal["linear", "quadratic"]
+Attraction = Literal["constant", "inverse-square"]
 Outcome = Literal["goal", "stalled", "collision", "step_limit"]
 
 
@@ -39,6 +43,7 @@ class FieldParams:
     goal_tolerance_m: float
     stall_window: int
     stall_distance_m: float
+    attraction: Attraction = "constant"
 
 
 class PotentialField:
@@ -71,7 +76,8 @@ class PotentialField:
         p = self.params
         to_goal = self.goal - x
         dist_goal = math.hypot(to_goal[0], to_goal[1])
-        attraction = p.k_att * to_goal / dist_goal if dist_goal > 0 else np.zeros(2)
+        scale = dist_goal if p.attraction == "constant" else dist_goal * dist_goal
+        attraction = p.k_att * to_goal / scale if dist_goal > 0 else np.zeros(2)
         rel = self.neighbours(x)
         if not len(rel):
             return attraction

@@ -1,0 +1,128 @@
+"""The planning lab's trials with the lab's own numbers (issue 25): the PRM's edge distances and resolution,
+the potential field's gains with the lab code's attraction. Each run's verdict is checked here against an
+oracle of its own where one exists (a brute-force clearance of the path against the map's squares)."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from dezniro import runner
+from dezniro.campaign.plan import make_plan
+from dezniro.paths import ASSETS_DIR
+from dezniro.plan.grid import load_map
+from dezniro.plan.potential import FieldParams, PotentialField
+from dezniro.tasks import load
+
+RESOLUTION_M = 0.0625
+ORIGIN_M = (-10.1, -10.1)
+
+
+def run(name, tmp_path, *overrides):
+    out = tmp_path / name
+    out.mkdir()
+    report = runner.execute(load(name, list(overrides)), out, video=False)
+    return report, out
+
+
+def brute_clearance_m(path, radius_m):
+    """The disc's clearance along the path, every 5 mm, against every obstacle square of the map (and the map's
+    outside): the distance from a point to a square is hypot of the per-axis gaps beyond the half side."""
+    grid = load_map(ASSETS_DIR / "maps" / "denir_map.png", RESOLUTION_M, ORIGIN_M)
+    iy, ix = np.nonzero(grid.occupied)
+    centres = np.column_stack([ORIGIN_M[0] + (ix + 0.5) * RESOLUTION_M, ORIGIN_M[1] + (iy + 0.5) * RESOLUTION_M])
+    pts = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, math.ceil(np.linalg.norm(b - a) / 0.005))
+        pts.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
+    pts = np.array(pts)
+    best = math.inf
+    for chunk in np.array_split(pts, max(1, len(pts) // 200)):
+        gap = np.maximum(np.abs(chunk[:, None, :] - centres[None]) - RESOLUTION_M / 2, 0.0)
+        best = min(best, float(np.sqrt((gap**2).sum(axis=2)).min()))
+    return best - radius_m
+
+
+def path_of(folder):
+    rows = list(csv.reader((folder / "path.csv").read_text().splitlines()))[1:]
+    return np.array(rows, dtype=float)
+
+
+def test_the_lab_codes_default_distances_make_a_roadmap_too_dense(tmp_path):
+    """min 0, max 20 m: the lab's "too dense": over twice the edges of the lab's final 1-5 m roadmap on the
+    very same samples, and a path all the same."""
+    dense, _ = run("plan-prm-lab-defaults", tmp_path)
+    final, _ = run("plan-prm", tmp_path)
+    assert dense.exit_code == 0 and dense.metrics["path_found"]
+    assert dense.metrics["roadmap_nodes"] == final.metrics["roadmap_nodes"]  # the same samples
+    assert dense.metrics["roadmap_edges"] > 2 * final.metrics["roadmap_edges"]
+
+
+def test_too_small_a_maximum_distance_disconnects_the_roadmap(tmp_path):
+    report, _ = run("plan-prm-lab-max-small", tmp_path)
+    assert report.exit_code == runner.EXIT_TASK_FAILED and report.metrics["path_found"] is False
+    assert "does not connect start and goal" in report.metrics["reason"]
+
+
+def test_a_large_minimum_distance_still_connects_at_2000_samples(tmp_path):
+    """The lab saw a roadmap with too large a minimum distance disconnected; at 2000 samples a 4.5-5 m annulus
+    still crosses the map, while at 100 samples it does not and the lab's 1-5 m does (the lab's roadmap was
+    sparser than ours)."""
+    report, folder = run("plan-prm-lab-min-large", tmp_path)
+    assert report.exit_code == 0 and report.metrics["path_found"]
+    edges = path_of(folder)
+    lengths = np.linalg.norm(np.diff(edges[1:-1], axis=0), axis=1)  # the roadmap's own edges
+    assert np.all((lengths >= 4.5 - 1e-9) & (lengths <= 5.0 + 1e-9))
+    sparse = runner.evaluate(load("plan-prm-lab-min-large", ["prm.samples=100"]))
+    assert sparse["path_found"] is False
+    assert runner.evaluate(load("plan-prm", ["prm.samples=100"]))["path_found"] is True
+
+
+def test_a_one_metre_edge_resolution_misses_a_collision(tmp_path):
+    """The lab's pixel check every 1 m along an edge: the path it accepts overlaps an obstacle, by the exact
+    check and by a brute-force one here."""
+    report, folder = run("plan-prm-lab-coarse-edges", tmp_path)
+    assert report.exit_code == runner.EXIT_TASK_FAILED and report.metrics["path_found"]
+    brute = brute_clearance_m(path_of(folder), 0.5)
+    assert brute < -0.05
+    assert report.metrics["min_clearance_m"] == pytest.approx(brute, abs=0.01)
+    fine, fine_folder = run("plan-prm-lab-pixels", tmp_path)  # the same check every pixel: a few cm at most
+    assert brute_clearance_m(path_of(fine_folder), 0.5) > brute
+
+
+def test_the_lab_codes_attraction_falls_with_the_distance_to_the_goal():
+    grid = load_map(ASSETS_DIR / "maps" / "denir_map.png", RESOLUTION_M, ORIGIN_M)
+    goal = np.array([8.0, 8.0])
+    common = dict(k_rep=0.0, variant="quadratic", step_m=0.05, max_steps=10, influence_m=1.0,
+                  goal_tolerance_m=0.2, stall_window=5, stall_distance_m=0.01)
+    lab = PotentialField(grid, goal, FieldParams(k_att=50.0, attraction="inverse-square", **common))
+    sheet = PotentialField(grid, goal, FieldParams(k_att=50.0, attraction="constant", **common))
+    for x in (np.array([0.0, -6.0]), np.array([6.0, 7.0])):
+        d = np.linalg.norm(goal - x)
+        np.testing.assert_allclose(lab.force(x), 50.0 * (goal - x) / d**2)
+        np.testing.assert_allclose(np.linalg.norm(sheet.force(x)), 50.0)
+
+
+def test_the_labs_potential_field_trials(tmp_path):
+    """The lab's gains with its code's attraction, on our map: every linear trial stalls at the wall south of
+    the goal's room; of the quadratic ones only attraction 50 with repulsion 15 reaches the goal; the lab's
+    final 50/35 stalls there too."""
+    linear = make_plan("potential-lab-linear")
+    quadratic = make_plan("potential-lab-quadratic")
+    assert len(linear.runs) == 3 and len(quadratic.runs) == 6
+    reached = {}
+    for plan in (linear, quadratic):
+        for r in plan.runs:
+            sc = load(str(plan.base), list(r.overrides))
+            m = runner.evaluate(sc)
+            p = sc.params.potential
+            reached[(p.variant, p.k_att, p.k_rep)] = m["path_found"]
+            assert p.attraction == "inverse-square"
+    assert reached == {
+        ("linear", 1.0, 100.0): False, ("linear", 1.0, 15.0): False, ("linear", 1.0, 50.0): False,
+        ("quadratic", 1.0, 15.0): False, ("quadratic", 1.0, 35.0): False, ("quadratic", 1.0, 100.0): False,
+        ("quadratic", 50.0, 15.0): True, ("quadratic", 50.0, 35.0): False, ("quadratic", 50.0, 100.0): False,
+    }
+    final, _ = run("plan-potential-lab-final", tmp_path)
+    assert final.exit_code == runner.EXIT_TASK_FAILED and "stalled" in final.metrics["reason"]
