@@ -15,6 +15,7 @@ from dezniro.plan.grid import Footprint, dilate, footprint_mask
 from dezniro.plan.paths import path_length
 from dezniro.svg import TAB10, Axes, Figure, viridis
 
+
 def plot_arm_run(arrays: Mapping[str, NDArray[np.float64]], joints: Sequence[str], out_dir: Path) -> list[str]:
     """Joint error over time, one panel per joint, and the end-effector error against its target."""
     t = arrays["time"]

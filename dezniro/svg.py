@@ -104,7 +104,7 @@ def _limits(values: Sequence[NDArray[np.float64]], log: bool) -> tuple[float, fl
     if log:
         lo, hi = math.log10(lo), math.log10(hi)
     if hi == lo:
-        pad = max(abs(lo) * 0.05, 0.5 if not log else 0.5)
+        pad = max(abs(lo) * 0.05, 0.5)
         return lo - pad, hi + pad
     pad = 0.05 * (hi - lo)
     return lo - pad, hi + pad
@@ -449,7 +449,7 @@ def _markers(x: NDArray[np.float64], y: NDArray[np.float64], m: _Mark) -> str:
 
 
 def _draw(m: _Mark, px: ToPixels, py: ToPixels, frame: tuple[float, float, float, float]) -> str:
-    fx, fy, fw, fh = frame
+    fx, _, fw, _ = frame
     if m.kind == "image":
         assert m.image is not None
         x0, x1 = px(m.xs)

@@ -3,6 +3,7 @@ the potential field's gains with the lab code's attraction. Each run's verdict i
 oracle of its own where one exists (a brute-force clearance of the path against the map's squares)."""
 
 import csv
+import itertools
 import math
 
 import numpy as np
@@ -33,7 +34,7 @@ def brute_clearance_m(path, radius_m):
     iy, ix = np.nonzero(grid.occupied)
     centres = np.column_stack([ORIGIN_M[0] + (ix + 0.5) * RESOLUTION_M, ORIGIN_M[1] + (iy + 0.5) * RESOLUTION_M])
     pts = [path[0]]
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in itertools.pairwise(path):
         n = max(1, math.ceil(np.linalg.norm(b - a) / 0.005))
         pts.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
     pts = np.array(pts)
@@ -87,15 +88,15 @@ def test_a_one_metre_edge_resolution_misses_a_collision(tmp_path):
     brute = brute_clearance_m(path_of(folder), 0.5)
     assert brute < -0.05
     assert report.metrics["min_clearance_m"] == pytest.approx(brute, abs=0.01)
-    fine, fine_folder = run("plan-prm-lab-pixels", tmp_path)  # the same check every pixel: a few cm at most
+    _, fine_folder = run("plan-prm-lab-pixels", tmp_path)  # the same check every pixel: a few cm at most
     assert brute_clearance_m(path_of(fine_folder), 0.5) > brute
 
 
 def test_the_lab_codes_attraction_falls_with_the_distance_to_the_goal():
     grid = load_map(ASSETS_DIR / "maps" / "denir_map.png", RESOLUTION_M, ORIGIN_M)
     goal = np.array([8.0, 8.0])
-    common = dict(k_rep=0.0, variant="quadratic", step_m=0.05, max_steps=10, influence_m=1.0,
-                  goal_tolerance_m=0.2, stall_window=5, stall_distance_m=0.01)
+    common = {"k_rep": 0.0, "variant": "quadratic", "step_m": 0.05, "max_steps": 10, "influence_m": 1.0,
+              "goal_tolerance_m": 0.2, "stall_window": 5, "stall_distance_m": 0.01}
     lab = PotentialField(grid, goal, FieldParams(k_att=50.0, attraction="inverse-square", **common))
     sheet = PotentialField(grid, goal, FieldParams(k_att=50.0, attraction="constant", **common))
     for x in (np.array([0.0, -6.0]), np.array([6.0, 7.0])):

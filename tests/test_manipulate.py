@@ -57,15 +57,17 @@ def test_pose_without_orientation(tmp_path):
 
 
 def test_unreachable_pose_fails_with_residuals(tmp_path):
-    # The lab met this one: the left hand at [0.75, 0.5, 0.25] held horizontally.
-    path = variant(tmp_path, r'^xyz_m = \[0.75, 0.12, 1.2\]$', "xyz_m = [0.75, 0.5, 0.25]")
+    """The lab met this one: the left hand at [0.75, 0.5, 0.25] in Baxter's base frame (0.93 m up in ours)
+    held horizontally, the hand-over the lab found infeasible (brick-pass-lab-handover)."""
     out = tmp_path / "o"
-    proc = subprocess.run([*EXE, path, "--no-video", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([*EXE, "brick-pass-lab-handover", "--no-video", "--out", str(out)], capture_output=True,
+                          text=True, timeout=300)
     assert proc.returncode == 1
     m = json.loads((out / "metrics.json").read_text())
     assert m["success"] is False and m["unreachable"] is True
-    assert "step 5" in m["reason"] and "[0.75, 0.5, 0.25]" in m["reason"]
+    assert "step 5" in m["reason"] and "[0.75, 0.5, 1.18]" in m["reason"]
     assert re.search(r"residual \d+\.\d cm and \d+\.\d°", m["reason"])
+    assert "(as the scenario file expects)" in proc.stdout + proc.stderr
 
 
 def test_script_builds_the_same_steps_as_the_file():

@@ -79,9 +79,9 @@ def test_a_long_line_keeps_every_columns_extremes():
     frame_w = ax.frame()[2]
     col = np.minimum(((t - t[0]) / (t[-1] - t[0]) * int(frame_w)).astype(int), int(frame_w) - 1)
     drawn_y = set(np.round(pts[:, 1], 1))
-    (x0, x1), (y0, y1) = ax.limits()
+    _, (y0, y1) = ax.limits()
     fy, fh = ax.frame()[1], ax.frame()[3]
-    to_px = lambda v: np.round(fy + fh - (v - y0) / (y1 - y0) * fh, 1)  # noqa: E731
+    to_px = lambda v: np.round(fy + fh - (v - y0) / (y1 - y0) * fh, 1)
     for c in range(0, int(frame_w), 37):
         seg = y[col == c]
         assert to_px(seg.max()) in drawn_y and to_px(seg.min()) in drawn_y

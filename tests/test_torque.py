@@ -227,7 +227,6 @@ def run_bad(tmp_path, text, pattern, new):
 @pytest.mark.parametrize("text,pattern,new,key", [
     (WALL, r"^force_n = \[4.0, -20.0, 0.0\] .*$", "force_n = [4.0, nan, 0.0]", "force.phases[0].force_n[1]"),
     (WALL, r"^force_n = \[4.0, -20.0, 0.0\] .*$", "force_n = [4.0, -2000.0, 0.0]", "force.phases[0].force_n[1]"),
-    (WALL, r"^stop_y_m = 0.0 .*$", "stop_y_m = -1.2", "force.phases[0].stop_y_m"),
     (WALL, r"^stop_y_m = 0.0 .*$", "stop_y_m = 0.9", "force.phases[0].stop_y_m"),
     (WALL, r"^origin_m = \[0.75, -0.3, 0.775\]$", "origin_m = [0.75, -0.78, 0.775]", "walls[0].origin_m"),
     (WALL, r"^origin_m = \[0.75, -0.3, 0.775\]$", "origin_m = [0.75, -0.3, 0.5]", "walls[0].origin_m"),
@@ -246,7 +245,7 @@ def test_bad_input_is_one_line_naming_the_key(tmp_path, text, pattern, new, key)
 def test_the_sweep_table_says_where_mujoco_disagrees(tmp_path):
     report = runner.execute(load("wall-force-sweep"), tmp_path, video=False)
     table = (tmp_path / "force_sweep.md").read_text().splitlines()
-    assert len(table) == 2 + 5
+    assert len(table) == 2 + 7
     m = report.metrics
     for i, line in enumerate(table[2:], start=1):
         agrees = m[f"row_{i}_agrees_with_lab"]
@@ -254,8 +253,13 @@ def test_the_sweep_table_says_where_mujoco_disagrees(tmp_path):
         assert ("not stated" in line) is (agrees is None), line
     assert m["row_1_wall_hit"] is False and m["row_4_knocked_fraction"] >= 0.5
     rows = (tmp_path / "force_sweep.csv").read_text().strip().splitlines()
-    assert len(rows) == 1 + 5
-    assert json.loads((tmp_path / "metrics.json").read_text())["rows"] == 5
+    assert len(rows) == 1 + 7
+    assert json.loads((tmp_path / "metrics.json").read_text())["rows"] == 7
+    # the lab's y_stop1 = 0.8, beyond the arm's reach at the launch pose, is run, not refused: the force law lets
+    # the hand drift in x to get there (no phase times out), and the throw from there misses the wall
+    assert m["row_6_phases_timed_out"] == 0 and m["row_6_wall_hit"] is False
+    # the lab's suggestion, a release closer to the wall, still knocks most of it
+    assert m["row_7_knocked_fraction"] >= 0.5 and m["row_7_arm_wall_contacts"] == 0
 
 
 def test_the_labs_scaled_gravity_without_compensation():
@@ -486,3 +490,14 @@ def test_index_lists_pick_the_same_elements_whatever_their_form():
     v = np.arange(10.0) * 1.5
     for idx in ([3, 4, 5], [0], [1, 3, 4], [9, 8], [2, 2, 3], list(range(10))):
         np.testing.assert_array_equal(v[contiguous(idx)], v[idx])
+
+def test_a_stop_beyond_reach_is_a_result_the_phase_runs_out(tmp_path):
+    """A stop the hand can never reach (y = -1.2 m, past the wall and the arm's length) is not refused: the
+    phase pushes for its whole max_s, then the run goes on, and the metrics say the phase timed out (its
+    force stage lasts exactly max_s, read from the logged track)."""
+    report = runner.execute(load("wall-demolish", ["force.phases.0.stop_y_m=-1.2"]), tmp_path, video=False)
+    m = report.metrics
+    assert m["phases_timed_out"] == 1 and m["phases_run"] == 1
+    assert m["force_stage_end_s"] - m["force_stage_s"] == pytest.approx(3.0, abs=0.011)  # max_s, to a tick
+    y = np.load(tmp_path / "trajectory.npz")["pos/left/tcp"][:, 1]
+    assert y.min() > -1.2

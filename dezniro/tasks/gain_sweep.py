@@ -331,12 +331,12 @@ def effect_table(effects: EffectsConfig, responses: Sequence[Sequence[StepRespon
     out: dict[tuple[str, str], list[tuple[float | None, float | None, Direction | None]]] = {}
     for gain, effect in effects.raised().items():
         raised = responses[effect.row - 1]
-        for measure in MEASURES:
+        for quantity in MEASURES:
             cells = []
             for b, a in zip(base, raised):
-                vb, va = measured_value(b, measure), measured_value(a, measure)
-                cells.append((vb, va, direction(measure, vb, va, effects.small_change)))
-            out[(gain, measure)] = cells
+                vb, va = measured_value(b, quantity), measured_value(a, quantity)
+                cells.append((vb, va, direction(quantity, vb, va, effects.small_change)))
+            out[(gain, quantity)] = cells
     return out
 
 
@@ -463,15 +463,15 @@ def write_effects(out_dir: Path, effects: EffectsConfig, rows: tuple[GainRow, ..
              f"value (overshoot: {OVERSHOOT_SMALL_PCT:g} point) is small.", "",
              "| raised | measure | Table 2 says | " + " | ".join(JOINTS) + " | agrees on |",
              "|---|---|---|" + "---|" * len(JOINTS) + "---|"]
-    for (gain, measure), cells in effect_table(effects, responses).items():
+    for (gain, quantity), cells in effect_table(effects, responses).items():
         row = raised[gain].row
-        claim = getattr(raised[gain], measure)
+        claim = getattr(raised[gain], quantity)
         shown = []
         for vb, va, found in cells:
             text = ("∞" if v is not None and math.isinf(v) else _fmt(v) for v in (vb, va))
-            shown.append(f"{' → '.join(text)} {UNITS[measure]}: {found or 'undefined'}")
+            shown.append(f"{' → '.join(text)} {UNITS[quantity]}: {found or 'undefined'}")
         n = sum(agrees(claim, found) for _, _, found in cells)
-        lines.append(f"| {gain} (row {row}: {row_label(row - 1, rows[row - 1])}) | {measure.replace('_', ' ')} | "
+        lines.append(f"| {gain} (row {row}: {row_label(row - 1, rows[row - 1])}) | {quantity.replace('_', ' ')} | "
                      f"{claim} | " + " | ".join(shown) + f" | {n} of {len(cells)} joints |")
     write_text_atomic(out_dir / "gain_effects.md", "\n".join(lines) + "\n")
     return "gain_effects.md"

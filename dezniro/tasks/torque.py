@@ -26,8 +26,7 @@ from dezniro import plots
 from dezniro.control.force import ForceGains, ForcePhase, ForceStage, Law, NativeTorqueArm, TorqueArm, TorqueGripper
 from dezniro.control.plugin import GripperReference, Handout, JointReference
 from dezniro.control.sequence import FINGER_OPEN_M, ArmSequence, StepConfig, plan_sequence
-from dezniro.errors import ModelError, ScenarioError, UnreachablePose
-from dezniro.kinematics.ik import ArmIk
+from dezniro.errors import ModelError, ScenarioError
 from dezniro.metrics.record import MetricsRecord, family
 from dezniro.names import compile_spec, subtree_geoms
 from dezniro.robots.actuators import PEAK_TORQUE_NM, TorqueLawModel, add_torque_law
@@ -231,6 +230,7 @@ class TorqueMetrics(MetricsRecord):
     force_stage_s: float
     force_stage_end_s: float
     phases_run: int
+    phases_timed_out: int  # phases that ran out their max_s before the hand passed their stop
     other_arm_drift_m: float
     duration_s: float
     unreachable: bool = False
@@ -285,22 +285,16 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         if last is None or last.xyz_m is None or last.rpy is None:
             raise ScenarioError(f"{src}: key 'steps': the force stage starts from the last step's pose; "
                                 "give at least one step with xyz_m and rpy")
-        robot = ik_model()
-        ik = ArmIk(robot)
-        q0 = arm_qpos(robot, robot.qpos0)
         y = last.xyz_m[1]
-        for i, ph in enumerate(p.force.phases):  # each stop must lie ahead of the hand, and within reach
+        # Each stop must lie ahead of the hand. One beyond the arm's reach is not bad input but a result, as
+        # the lab met it: the hand never gets there, the phase runs out its max_s (phases_timed_out).
+        for i, ph in enumerate(p.force.phases):
             if ph.stop_y_m is None:
                 continue
             key = f"force.phases[{i}].stop_y_m"
             if (ph.stop_y_m - y) * ph.force_n[1] <= 0:
                 raise ScenarioError(f"{src}: key '{key}': the hand starts this phase at y = {y:g} m and force_n[1] = "
                                     f"{ph.force_n[1]:g} N pushes it away from stop_y_m = {ph.stop_y_m:g} m")
-            try:
-                ik.solve(q0, side, (last.xyz_m[0], ph.stop_y_m, last.xyz_m[2]), last.rpy)
-            except UnreachablePose as err:
-                raise ScenarioError(f"{src}: key '{key}': the hand cannot reach y = {ph.stop_y_m:g} m at the "
-                                    f"launch height: {err}") from err
             y = ph.stop_y_m
 
     def _world(self, scenario: Scenario[TorqueParams]) -> tuple[table.World, mujoco.MjModel]:
@@ -391,7 +385,7 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         was_closed = np.concatenate([[False], ~is_open[:-1]])
         opened = np.flatnonzero(after & is_open & was_closed)  # the gripper opening round what it held
         release_k = int(opened[0]) if opened.size else None
-        phases_run, force_end_s = force_phases(arrays, p, side, force_s)
+        phases_run, force_end_s, timeouts = force_phases(arrays, p, side, force_s)
         pushing = after & (t <= force_end_s + 1e-9)
         return Measured(TorqueMetrics(
             arm_arm_contacts=int(arrays["contacts/arm_arm"].max()),
@@ -401,6 +395,7 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
             force_stage_s=round(force_s, 9),
             force_stage_end_s=round(force_end_s, 9),
             phases_run=phases_run,
+            phases_timed_out=timeouts,
             other_arm_drift_m=float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
             duration_s=round(float(t[-1]), 9),
             peak_torque_Nm={j: float(np.abs(torque[:, k]).max()) for k, j in enumerate(ARM_JOINTS)},
@@ -441,12 +436,13 @@ class TorqueTask(SimulatedTask[TorqueParams, TorqueState, TorqueMetrics], name="
         return [plots.plot_coverage(seconds, params.wipe.region_m, params.wipe.cell_m, out_dir)]
 
 
-def force_phases(arrays: Arrays, p: TorqueParams, side: str, force_s: float) -> tuple[int, float]:
-    """How many force phases ended within the run, and when the force stage ended [s] (the run's end if it
-    did not): replayed from the logged TCP track with the controller's own rule (the hand passing each stop
-    the way its force pushes, or the phase timing out)."""
+def force_phases(arrays: Arrays, p: TorqueParams, side: str, force_s: float) -> tuple[int, float, int]:
+    """How many force phases ended within the run, when the force stage ended [s] (the run's end if it did
+    not), and how many phases ended by timing out rather than at their stop: replayed from the logged TCP
+    track with the controller's own rule (the hand passing each stop the way its force pushes, or the phase
+    timing out)."""
     t, y = arrays["time"], arrays[f"pos/{side}/tcp"][:, 1]
-    k, started = 0, force_s
+    k, started, timeouts = 0, force_s, 0
     total = len(p.force.phases) * p.force.cycles
     for i in np.flatnonzero(t >= force_s - 1e-9):
         while k < total:
@@ -455,12 +451,12 @@ def force_phases(arrays: Arrays, p: TorqueParams, side: str, force_s: float) -> 
             passed = ph.stop_y_m is not None and ((y[i] <= ph.stop_y_m) if ph.force_n[1] < 0 else (y[i] >= ph.stop_y_m))
             if not (timed_out or passed):
                 break
-            k, started = k + 1, float(t[i])
+            k, started, timeouts = k + 1, float(t[i]), timeouts + int(timed_out and not passed)
             if ph.release:  # a release ends the force stage: the arm follows through, then holds
-                return k, started
+                return k, started, timeouts
         if k >= total:
-            return k, started
-    return k, float(t[-1])
+            return k, started, timeouts
+    return k, float(t[-1]), timeouts
 
 
 def _throw_metrics(p: TorqueParams, thrown_dof: int, arrays: Arrays, release_k: int | None) -> ThrowMetrics:

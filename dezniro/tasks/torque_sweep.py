@@ -68,6 +68,7 @@ class ThrowRowMetrics(MetricsRecord):
     first_touch_along_m: float | None
     first_touch_height_m: float | None
     saturated_ticks: int | None
+    phases_timed_out: int | None
     arm_wall_contacts: int | None
     arm_arm_contacts: int | None
     arm_table_contacts: int | None
@@ -100,7 +101,8 @@ def throw_row(m: TorqueMetrics | None, agrees: bool | None) -> ThrowRowMetrics:
         wall_hit=t.wall_hit if t else None, release_speed_m_s=t.release_speed_m_s if t else None,
         first_touch_along_m=t.first_touch_along_m if t else None,
         first_touch_height_m=t.first_touch_height_m if t else None,
-        saturated_ticks=m.saturated_ticks if m else None, arm_wall_contacts=t.arm_wall_contacts if t else None,
+        saturated_ticks=m.saturated_ticks if m else None, phases_timed_out=m.phases_timed_out if m else None,
+        arm_wall_contacts=t.arm_wall_contacts if t else None,
         arm_arm_contacts=m.arm_arm_contacts if m else None, arm_table_contacts=m.arm_table_contacts if m else None,
         agrees_with_lab=agrees)
 
@@ -181,13 +183,14 @@ def write_tables(out_dir: Path, table: list[dict[str, Any]]) -> list[str]:
     writer.writeheader()
     writer.writerows(table)
     md = ["| row | F [N] | knocked | release speed [m/s] | first touch along / height [cm] | saturated ticks "
-          "| arm–wall contacts | MuJoCo | lab | agree |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+          "| phases timed out | arm–wall contacts | MuJoCo | lab | agree |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
         agrees = "not stated" if r["agrees"] is None else ("yes" if r["agrees"] else "**no: MuJoCo disagrees**")
         md.append(f"| {r['label']} | {r['forces_N']} | {r['bricks_knocked']} ({cell(r['knocked_fraction'], 100, 0)} %) "
                   f"| {cell(r['release_speed_m_s'])} | {cell(r['first_touch_along_m'], 100, 1)} / "
-                  f"{cell(r['first_touch_height_m'], 100, 1)} | {r['saturated_ticks']} | {r['arm_wall_contacts']} "
+                  f"{cell(r['first_touch_height_m'], 100, 1)} | {r['saturated_ticks']} | {r['phases_timed_out']} "
+                  f"| {r['arm_wall_contacts']} "
                   f"| {r['verdict']} | {r['lab_verdict'] or 'not recorded'} | {agrees} |")
     write_text_atomic(out_dir / "force_sweep.csv", buf.getvalue())
     write_text_atomic(out_dir / "force_sweep.md", "\n".join(md) + "\n")
