@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 # Debian libraries MuJoCo's off-screen EGL renderer needs (Mesa's software EGL works without a GPU).
 DEBIAN_GL := libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libopengl0 libgbm1
 
-.PHONY: all demo test test-fast bench system-deps browser venv clean
+.PHONY: all demo test test-fast bench results system-deps browser venv clean
 
 all: test
 
@@ -72,6 +72,11 @@ bench: $(STAMP)
 	@$(BIN)/pip install --quiet --disable-pip-version-check ompl==2.0.1 2>/dev/null \
 	  || echo "bench: OMPL not installable here; its rows are skipped"
 	$(BIN)/python scripts/bench.py --out bench/results.json
+
+# Every scenario headless (its metrics into results/results.json), then README.md's measured numbers rewritten
+# from them (each between <!--r scenario metric format--> markers: scripts/results.py). Commit both.
+results: $(STAMP)
+	$(BIN)/python scripts/results.py --jobs 2
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

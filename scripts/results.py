@@ -1,0 +1,142 @@
+"""`make results`: every scenario run headless, its metrics kept in `results/results.json`, and the README's
+measured numbers rewritten from them.
+
+A measured number in README.md is written between two markers that name where it comes from:
+
+    <!--r brick-pass brick_target_error_m cm:.2f-->0.16<!--/r--> cm
+
+(scenario, metric, format), the format an optional scale before the colon (``cm``, ``mm``, ``deg``, ``pct``:
+metres to centimetres or millimetres, radians to degrees, a fraction to per cent; nothing: as measured) and a
+Python format spec after it. A boolean metric is written yes/no. GitHub hides the comments; the number shows.
+
+    python scripts/results.py            # run every scenario (2 at a time), write results.json, the README
+    python scripts/results.py --readme   # only rewrite the README from the committed results.json
+    python scripts/results.py --check    # exit 1 if a README number differs from results.json (what a test does)
+
+results.json holds each scenario's deterministic metrics (not its wall times), so a rerun on the same build
+writes the same file. The test (tests/test_results.py) checks the README against the committed file: a
+number in the README cannot drift from the last `make results`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+RESULTS = ROOT / "results" / "results.json"
+MARK = re.compile(r"<!--r (?P<scenario>[\w.-]+) (?P<metric>\w+)(?: (?P<fmt>[^>]*?))?-->(?P<value>.*?)<!--/r-->")
+SCALES = {"": 1.0, "cm": 100.0, "mm": 1000.0, "deg": 180.0 / math.pi, "pct": 100.0}
+RUN = [sys.executable, "-c", "import sys; from dezniro.commands import run_scenario; sys.exit(run_scenario())"]
+
+
+def formatted(value: Any, fmt: str) -> str:
+    """A metric as the README writes it (see the module docstring)."""
+    if value is None:
+        return "not measured"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    scale, _, spec = (fmt or "").partition(":")
+    if scale not in SCALES:
+        raise ValueError(f"unknown scale {scale!r} (one of {', '.join(s for s in SCALES if s)})")
+    number = value * SCALES[scale] if isinstance(value, (int, float)) else value
+    text = format(number, spec) if spec else (f"{number:g}" if isinstance(number, float) else str(number))
+    return text.replace("-", "−") if text.startswith("-") else text
+
+
+def render(text: str, results: Mapping[str, Mapping[str, Any]]) -> str:
+    """The README with every marked number written from ``results``.
+
+    Raises:
+        KeyError: a marker names a scenario or a metric the results do not hold.
+    """
+    def one(m: re.Match[str]) -> str:
+        scenario, metric, fmt = m["scenario"], m["metric"], m["fmt"] or ""
+        if scenario not in results:
+            raise KeyError(f"README marks scenario {scenario!r}, which results.json does not hold")
+        if metric not in results[scenario]:
+            raise KeyError(f"README marks {scenario}'s {metric!r}, which its metrics do not hold")
+        head = f"<!--r {scenario} {metric}{' ' + fmt if fmt else ''}-->"
+        return f"{head}{formatted(results[scenario][metric], fmt)}<!--/r-->"
+    return MARK.sub(one, text)
+
+
+def marks(text: str) -> list[tuple[str, str, str, str]]:
+    """Every marked number: (scenario, metric, format, the value written)."""
+    return [(m["scenario"], m["metric"], m["fmt"] or "", m["value"]) for m in MARK.finditer(text)]
+
+
+def kept(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The deterministic part of a run's metrics (its wall times are the machine's)."""
+    return {k: v for k, v in sorted(metrics.items()) if not k.endswith("_wall_s")}
+
+
+def run_all(names: list[str], jobs: int) -> dict[str, dict[str, Any]]:
+    """Every scenario headless, ``jobs`` at a time, each in its own process (as a person runs it): its
+    metrics.json, read back."""
+    with tempfile.TemporaryDirectory(prefix="dezniro-results-") as tmp:
+        def one(name: str) -> tuple[str, dict[str, Any]]:
+            out = Path(tmp) / name
+            proc = subprocess.run([*RUN, name, "--outputs", "lean", "--out", str(out)], capture_output=True,
+                                  text=True, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+            path = out / "metrics.json"
+            if not path.is_file():
+                raise SystemExit(f"results: {name} wrote no metrics (exit {proc.returncode}): "
+                                 f"{proc.stderr.strip().splitlines()[-1:] or ''}")
+            print(f"results: {name}: exit {proc.returncode}", flush=True)
+            return name, kept(json.loads(path.read_text(encoding="utf-8")))
+
+        with ThreadPoolExecutor(jobs) as pool:
+            return dict(sorted(pool.map(one, names)))
+
+
+def write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--readme", action="store_true", help="only rewrite README.md from results.json")
+    parser.add_argument("--check", action="store_true", help="exit 1 if README.md differs from results.json")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
+    args = parser.parse_args(argv)
+    text = README.read_text(encoding="utf-8")
+    if args.check or args.readme:
+        results = json.loads(RESULTS.read_text(encoding="utf-8"))
+    else:
+        from dezniro.scenario import scenario_files
+
+        results = run_all(sorted(scenario_files()), args.jobs)
+        write_atomic(RESULTS, json.dumps(results, indent=1, sort_keys=True) + "\n")
+        print(f"results: {len(results)} scenarios into {RESULTS.relative_to(ROOT)}")
+    new = render(text, results)
+    if args.check:
+        if new != text:
+            stale = [m for m, n in zip(marks(text), marks(new)) if m != n]
+            for scenario, metric, _, value in stale[:20]:
+                print(f"README: {scenario} {metric} reads {value!r}, results.json gives "
+                      f"{formatted(results[scenario][metric], _)!r}", file=sys.stderr)
+            return 1
+        return 0
+    if new != text:
+        write_atomic(README, new)
+    print(f"results: {len(marks(new))} numbers in README.md from results.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""The README's measured numbers come from the committed results (`make results`, scripts/results.py): each is
+written between markers naming its scenario and metric, and must read what results/results.json holds."""
+
+import importlib.util
+import json
+import math
+
+import pytest
+
+from dezniro.paths import SCENARIOS_DIR
+from dezniro.scenario import scenario_files
+
+ROOT = SCENARIOS_DIR.parent
+spec = importlib.util.spec_from_file_location("results_script", ROOT / "scripts" / "results.py")
+results_script = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(results_script)
+
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+RESULTS = json.loads((ROOT / "results" / "results.json").read_text(encoding="utf-8"))
+
+
+def test_every_number_the_readme_marks_reads_what_the_results_hold():
+    marked = results_script.marks(README)
+    assert len(marked) >= 40, "the scenario table's numbers are marked"
+    rendered = results_script.render(README, RESULTS)  # raises on a scenario or metric the results lack
+    stale = [(a, b) for a, b in zip(marked, results_script.marks(rendered)) if a != b]
+    assert not stale, f"README numbers differ from results.json (run make results): {stale[:5]}"
+
+
+def test_the_results_hold_every_shipped_scenario():
+    """A scenario added or removed without `make results` is caught here."""
+    assert set(RESULTS) == set(scenario_files())
+    for name, metrics in RESULTS.items():
+        assert metrics["scenario"] == name and "success" in metrics
+        assert not [k for k in metrics if k.endswith("_wall_s")], "wall times are the machine's, not results"
+
+
+def test_a_changed_number_is_caught():
+    scenario, metric, fmt, value = results_script.marks(README)[0]
+    head = f"<!--r {scenario} {metric}{' ' + fmt if fmt else ''}-->"
+    tampered = README.replace(f"{head}{value}<!--/r-->", f"{head}{value}9<!--/r-->", 1)
+    assert tampered != README and results_script.render(tampered, RESULTS) == README
+
+
+def test_a_marker_naming_a_metric_no_run_has_is_refused():
+    with pytest.raises(KeyError, match="no_such_metric"):
+        results_script.render("<!--r arm-pid no_such_metric-->1<!--/r-->", RESULTS)
+
+
+@pytest.mark.parametrize("value,fmt,text", [
+    (0.0421, "cm:.1f", "4.2"), (0.00063, "mm:.2f", "0.63"), (math.pi / 2, "deg:.0f", "90"),
+    (0.0598, "pct:.0f", "6"), (-0.0247, "cm:.1f", "−2.5"), (12, "", "12"), (True, "", "yes"),
+    (None, ":.2f", "not measured"), (1.008298, ":.3f", "1.008"),
+])
+def test_a_number_is_written_in_the_readmes_units(value, fmt, text):
+    assert results_script.formatted(value, fmt) == text
