@@ -5,7 +5,8 @@ A measured number in README.md is written between two markers that name where it
 
     <!--r brick-pass brick_target_error_m cm:.2f-->0.16<!--/r--> cm
 
-(scenario, metric, format), the format an optional scale before the colon (``cm``, ``mm``, ``deg``, ``pct``:
+(scenario, metric, format; one written in backticks, as in the README's own instructions, is an example, not
+a marker), the format an optional scale before the colon (``cm``, ``mm``, ``deg``, ``pct``:
 metres to centimetres or millimetres, radians to degrees, a fraction to per cent; nothing: as measured) and a
 Python format spec after it. A boolean metric is written yes/no. GitHub hides the comments; the number shows.
 
@@ -36,7 +37,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 RESULTS = ROOT / "results" / "results.json"
-MARK = re.compile(r"<!--r (?P<scenario>[\w.-]+) (?P<metric>\w+)(?: (?P<fmt>[^>]*?))?-->(?P<value>.*?)<!--/r-->")
+MARK = re.compile(r"(?<!`)<!--r (?P<scenario>[\w.-]+) (?P<metric>\w+)(?: (?P<fmt>[^>]*?))?-->(?P<value>.*?)<!--/r-->")
 SCALES = {"": 1.0, "cm": 100.0, "mm": 1000.0, "deg": 180.0 / math.pi, "pct": 100.0}
 RUN = [sys.executable, "-c", "import sys; from dezniro.commands import run_scenario; sys.exit(run_scenario())"]
 

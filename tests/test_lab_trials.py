@@ -127,3 +127,49 @@ def test_the_labs_potential_field_trials(tmp_path):
     }
     final, _ = run("plan-potential-lab-final", tmp_path)
     assert final.exit_code == runner.EXIT_TASK_FAILED and "stalled" in final.metrics["reason"]
+
+
+def test_one_roadmap_answers_many_goals_as_single_queries_would(tmp_path):
+    """The lab's proposal, one search from the start serving every goal: each goal's path costs what a fresh
+    single query of the same roadmap finds (the lab's Dijkstra per query) and what scipy's Dijkstra finds over
+    the same graph with that goal joined; the first query is measured beside the extra ones."""
+    from scipy.sparse.csgraph import dijkstra as scipy_dijkstra
+
+    from dezniro.plan import prm
+    from dezniro.tasks.plan import space_of
+
+    report, _ = run("plan-prm-many-queries", tmp_path)
+    m = report.metrics
+    assert report.exit_code == 0 and m["more_goals_found"] == m["more_goals"] == 12
+    assert m["per_goal_wall_s"] < m["first_query_wall_s"]
+    sc = load("plan-prm-many-queries")
+    p = sc.params
+    _, space = space_of(p, sc.source)
+    rng = np.random.default_rng(sc.seed)
+    samples = prm.sample_uniform(space.checker, p.prm.samples, rng)
+    roadmap = prm.build_roadmap(space.checker, samples.accepted, p.prm.min_dist_m, p.prm.max_dist_m,
+                                p.planner.edge_resolution_m)
+    start = np.array(p.query.start_m)
+    tree = prm.StartTree(roadmap, space.checker, start)
+    for i, goal in enumerate(p.prm.more_goals_m, start=1):
+        single = prm.query(roadmap, space.checker, start, np.array(goal))
+        path, cost = tree.path(np.array(goal))
+        assert cost == pytest.approx(single.cost_m, rel=1e-12), goal
+        assert np.linalg.norm(np.diff(path, axis=0), axis=1).sum() == pytest.approx(cost, rel=1e-9)
+        assert path[0].tolist() == list(start) and path[-1].tolist() == list(goal)
+        theirs = scipy_dijkstra(single.graph, directed=False, indices=len(single.nodes) - 2)[len(single.nodes) - 1]
+        assert cost == pytest.approx(theirs, rel=1e-12)
+        assert m[f"more_goal_{i}_length_m"] == pytest.approx(cost, rel=1e-12)  # the run's own roadmap, the same
+
+
+@pytest.mark.parametrize("override,key,why", [
+    ("prm.more_goals_m=[[6.0, 3.0]]", "prm.more_goals_m[0]", "inside an obstacle"),
+    ("prm.more_goals_m=[[30.0, 0.0]]", "prm.more_goals_m[0]", "outside the map"),
+    ('prm.edges="lazy"', "prm.more_goals_m", "a lazy roadmap is checked for one query only"),
+])
+def test_a_bad_extra_goal_is_one_line_naming_it(override, key, why):
+    from dezniro.errors import ScenarioError
+
+    with pytest.raises(ScenarioError) as err:
+        load("plan-prm-many-queries", [override])
+    assert "\n" not in str(err.value) and f"key '{key}'" in str(err.value) and why in str(err.value)

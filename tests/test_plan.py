@@ -12,7 +12,7 @@ from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 from dezniro.errors import ScenarioError
 from dezniro.paths import ASSETS_DIR
 from dezniro.plan import potential, prm, rrt
-from dezniro.plan.graph import dijkstra
+from dezniro.plan.graph import dijkstra, path_to, shortest_tree
 from dezniro.plan.grid import OccupancyMap, dilate, footprint_mask, load_map
 from dezniro.plan.paths import densify, min_clearance_m, path_length, shortcut
 from dezniro.plan.reference import reference_length_m, reference_path
@@ -135,6 +135,22 @@ def test_dijkstra_matches_csgraph_on_random_graphs():
             if path:
                 assert path[0] == 0 and path[-1] == target
                 assert sum(dense[a, b] for a, b in zip(path, path[1:])) == pytest.approx(cost)
+
+
+def test_one_search_answers_every_target_as_csgraph_does():
+    """The one-to-many Dijkstra: one search from the source, every node's cost and path, against scipy's."""
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        n = 60
+        dense = np.where(rng.random((n, n)) < 0.08, rng.uniform(0.1, 5.0, (n, n)), 0.0)
+        graph = scipy.sparse.csr_matrix(dense)
+        ref = csgraph_dijkstra(graph, indices=0)
+        cost, prev = shortest_tree(graph.indptr, graph.indices, graph.data, 0)
+        np.testing.assert_allclose(cost, ref)
+        for target in np.flatnonzero(np.isfinite(ref))[1:]:
+            path = path_to(prev, 0, int(target))
+            assert path[0] == 0 and path[-1] == target
+            assert sum(dense[a, b] for a, b in zip(path, path[1:])) == pytest.approx(cost[target])
 
 
 def test_prm_roadmap_edges_query_and_csgraph(cspace):

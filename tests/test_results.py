@@ -54,3 +54,8 @@ def test_a_marker_naming_a_metric_no_run_has_is_refused():
 ])
 def test_a_number_is_written_in_the_readmes_units(value, fmt, text):
     assert results_script.formatted(value, fmt) == text
+
+
+def test_a_marker_in_backticks_is_an_example_not_a_number():
+    text = "write `<!--r arm-fast max_target_error_m cm:.1f-->4.2<!--/r-->` beside your row"
+    assert results_script.marks(text) == [] and results_script.render(text, RESULTS) == text

@@ -22,6 +22,32 @@ def dijkstra(
     unsettled node of least cost (a binary heap with lazy deletion) and relax its edges; stop when the
     target is settled; walk the predecessors back.
     """
+    cost, prev, done = _search(indptr, indices, weights, source, target)
+    if not done[target]:
+        return math.inf, []
+    return cost[target], path_to(prev, source, target)
+
+
+def shortest_tree(
+    indptr: NDArray[np.intp], indices: NDArray[np.intp], weights: NDArray[np.float64], source: int
+) -> tuple[list[float], list[int]]:
+    """The one-to-many search the lab says its planner lacked: the same Dijkstra run until every node is
+    settled, so one search answers a path to every node: each node's cost from ``source`` (inf: unreachable)
+    and its predecessor (-1: none); ``path_to`` walks one back."""
+    cost, prev, _ = _search(indptr, indices, weights, source, None)
+    return cost, prev
+
+
+def path_to(prev: list[int], source: int, target: int) -> list[int]:
+    """The node list from ``source`` to ``target`` through the predecessors of a search from ``source``."""
+    path = [target]
+    while path[-1] != source:
+        path.append(prev[path[-1]])
+    return path[::-1]
+
+
+def _search(indptr: NDArray[np.intp], indices: NDArray[np.intp], weights: NDArray[np.float64], source: int,
+            target: int | None) -> tuple[list[float], list[int], list[bool]]:
     n = len(indptr) - 1
     ptr, nbr, w = indptr.tolist(), indices.tolist(), weights.tolist()  # plain lists: faster per element
     cost = [math.inf] * n
@@ -43,9 +69,4 @@ def dijkstra(
                 cost[v] = nc
                 prev[v] = u
                 heapq.heappush(heap, (nc, v))
-    if not done[target]:
-        return math.inf, []
-    path = [target]
-    while path[-1] != source:
-        path.append(prev[path[-1]])
-    return cost[target], path[::-1]
+    return cost, prev, done

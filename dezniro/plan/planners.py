@@ -8,6 +8,8 @@ never branches on the kind.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,6 +62,28 @@ class LazyMetrics(MetricsRecord):
 
 
 @dataclass(frozen=True)
+class GoalMetrics(MetricsRecord):
+    """One more goal answered by the same roadmap: its path's length [m] (None: the roadmap does not reach
+    it)."""
+
+    length_m: float | None
+
+
+@dataclass(frozen=True)
+class MoreGoalsMetrics(MetricsRecord):
+    """One roadmap answering many queries: the goals asked beyond the first and how many it reaches, the
+    time of the first query's roadmap and search, of the one search from the start that serves every other
+    goal, and of each further goal on average [s]."""
+
+    more_goals: int
+    more_goals_found: int
+    first_query_wall_s: float
+    start_tree_wall_s: float
+    per_goal_wall_s: float
+    goal: Mapping[str, GoalMetrics] = family("more_goal_{}_")
+
+
+@dataclass(frozen=True)
 class PrmMetrics(MetricsRecord):
     """PRM's samples drawn and accepted, and its roadmap's nodes and edges (Lazy PRM's work too)."""
 
@@ -68,6 +92,7 @@ class PrmMetrics(MetricsRecord):
     roadmap_nodes: int
     roadmap_edges: int
     lazy: LazyMetrics | None = None
+    many: MoreGoalsMetrics | None = None
 
 
 @dataclass(frozen=True)
@@ -162,11 +187,17 @@ class PrmConfig:
     sampling: prm.Sampling = "uniform"
     gaussian_sigma_m: float = field(default=0.5, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
     edges: Literal["checked", "lazy"] = "checked"
+    # Goals beyond [query] goal_m that the same roadmap answers from the same start (the lab's proposal: one
+    # roadmap, many queries, one search from the start for all of them).
+    more_goals_m: tuple[tuple[float, float], ...] = field(
+        default=(), metadata={"min": -1e4, "max": 1e4, "unit": "m", "max_len": 10_000})
 
     def check(self) -> tuple[str, str] | None:
-        """min_dist must not exceed max_dist."""
+        """min_dist must not exceed max_dist; more goals need the built roadmap."""
         if self.min_dist_m > self.max_dist_m:
             return "min_dist_m", f"expected at most max_dist_m = {self.max_dist_m:g} m, got {self.min_dist_m:g}"
+        if self.more_goals_m and self.edges == "lazy":
+            return "more_goals_m", "expected edges = \"checked\": a lazy roadmap is checked for one query only"
         return None
 
 
@@ -252,14 +283,32 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
         metrics = PrmMetrics(drawn, len(samples.accepted), len(samples.accepted), len(lazy.edges),
                              LazyMetrics(int(np.count_nonzero(lazy.status)), lazy.searches))
     else:
+        t0 = time.perf_counter()
         roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
         path = prm.query(roadmap, checker, start, goal).path
-        metrics = PrmMetrics(drawn, len(samples.accepted), len(roadmap.nodes), len(roadmap.edges))
+        first_s = time.perf_counter() - t0
+        many = more_goals(c, roadmap, checker, start, first_s) if c.more_goals_m else None
+        metrics = PrmMetrics(drawn, len(samples.accepted), len(roadmap.nodes), len(roadmap.edges), many=many)
     figure = Figure(samples=samples, roadmap=roadmap)
     if not len(path):
         return Plan(np.zeros((0, 2)), metrics, "the roadmap does not connect start and goal",
                     "draw more samples or raise max_dist_m", figure=figure)
     return Plan(path, metrics, figure=figure)
+
+
+def more_goals(c: PrmConfig, roadmap: prm.Roadmap, checker: Checker, start: Start,
+               first_s: float) -> MoreGoalsMetrics:
+    """The roadmap of the first query searched once more, from the start to every node, then asked for each
+    further goal; the times of both [s]."""
+    t0 = time.perf_counter()
+    tree = prm.StartTree(roadmap, checker, np.asarray(start, dtype=float))
+    t1 = time.perf_counter()
+    lengths = [tree.path(np.asarray(g, dtype=float))[1] for g in c.more_goals_m]
+    t2 = time.perf_counter()
+    return MoreGoalsMetrics(
+        more_goals=len(lengths), more_goals_found=sum(math.isfinite(x) for x in lengths),
+        first_query_wall_s=first_s, start_tree_wall_s=t1 - t0, per_goal_wall_s=(t2 - t1) / len(lengths),
+        goal={str(i): GoalMetrics(x if math.isfinite(x) else None) for i, x in enumerate(lengths, start=1)})
 
 
 def plan_rrt(c: RrtConfig, space: Space, start: Start, goal: Start, res: float,

@@ -14,6 +14,7 @@ the same shortest path as checking every edge first, for a fraction of the check
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -22,7 +23,7 @@ import scipy.sparse
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from dezniro.plan.graph import dijkstra
+from dezniro.plan.graph import dijkstra, path_to, shortest_tree
 from dezniro.plan.grid import Checker
 
 Sampling = Literal["uniform", "gaussian"]
@@ -135,6 +136,57 @@ def query(roadmap: Roadmap, cspace: Checker, start: NDArray[np.float64], goal: N
     cost, order = dijkstra(graph.indptr, graph.indices, graph.data, s, g)
     path = nodes[order] if order else np.zeros((0, 2))
     return Query(path=path, cost_m=cost, graph=graph, nodes=nodes)
+
+
+class StartTree:
+    """The roadmap searched once from a start (the one-to-many Dijkstra), then asked for any goal: a goal
+    costs a KD-tree lookup, the visibility checks of its nearby nodes and a minimum, never another search.
+
+    Each answer is the single query's (``query``): a path ends at its goal, so a goal is never a transit
+    node, and the cheapest path to it is the cheapest node-plus-last-edge over the nodes it sees (or the
+    direct segment from the start)."""
+
+    def __init__(self, roadmap: Roadmap, cspace: Checker, start: NDArray[np.float64]) -> None:
+        self.roadmap, self.cspace, self.start = roadmap, cspace, np.asarray(start, dtype=float)
+        nodes = np.vstack([roadmap.nodes, self.start])
+        s = len(nodes) - 1
+        extra = [np.zeros((0, 2), dtype=np.intp)]
+        self.tree = cKDTree(roadmap.nodes) if len(roadmap.nodes) else None
+        near = self._near(self.start)
+        if len(near):
+            ok = cspace.segments_free(np.repeat(self.start[None], len(near), axis=0), roadmap.nodes[near],
+                                      roadmap.resolution_m)
+            extra.append(np.column_stack([np.full(ok.sum(), s), near[ok]]))
+        edges = np.vstack([roadmap.edges, *extra])
+        graph = csr(len(nodes), edges, np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1))
+        self.nodes, self.source = nodes, s
+        self.cost, self.prev = shortest_tree(graph.indptr, graph.indices, graph.data, s)
+
+    def _near(self, q: NDArray[np.float64]) -> NDArray[np.intp]:
+        if self.tree is None:
+            return np.zeros(0, np.intp)
+        return np.array(self.tree.query_ball_point(q, self.roadmap.max_dist_m), dtype=np.intp)
+
+    def path(self, goal: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+        """The shortest path [m] from the start to ``goal`` through the roadmap, and its cost (inf: none)."""
+        goal = np.asarray(goal, dtype=float)
+        best, via = math.inf, -1
+        near = self._near(goal)
+        if len(near):
+            ok = self.cspace.segments_free(np.repeat(goal[None], len(near), axis=0), self.roadmap.nodes[near],
+                                           self.roadmap.resolution_m)
+            seen = near[ok]
+            if len(seen):
+                total = np.array(self.cost)[seen] + np.linalg.norm(self.roadmap.nodes[seen] - goal, axis=1)
+                k = int(np.argmin(total))
+                best, via = float(total[k]), int(seen[k])
+        direct = float(np.linalg.norm(goal - self.start))
+        if direct <= self.roadmap.max_dist_m and direct < best and \
+                self.cspace.segments_free(self.start[None], goal[None], self.roadmap.resolution_m)[0]:
+            return np.vstack([self.start, goal]), direct
+        if via < 0 or not math.isfinite(best):
+            return np.zeros((0, 2)), math.inf
+        return np.vstack([self.nodes[path_to(self.prev, self.source, via)], goal]), best
 
 
 # Lazy PRM's first pass samples each candidate edge about this far apart [m]. The C-space obstacles a 1 m

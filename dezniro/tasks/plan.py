@@ -244,6 +244,9 @@ def validate_plan(p: PlanParams, src: Path, margin_m: float, waypoints_free: boo
     points = [("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m)]
     if p.planner.kind == "waypoints" and p.waypoints is not None:
         points += [(f"waypoints.sets[{i}][{j}]", w) for i, s in enumerate(p.waypoints.sets) for j, w in enumerate(s)]
+    goals = [(f"prm.more_goals_m[{i}]", g) for i, g in enumerate(p.prm.more_goals_m)] if (
+        p.planner.kind == "prm" and p.prm is not None) else []
+    points += goals
     for key, (x, y) in points:
         if not (x0 <= x <= x1 and y0 <= y <= y1):
             raise ScenarioError(f"{src}: key '{key}': ({x:g}, {y:g}) m lies outside the map (x from {x0:g} to "
@@ -251,7 +254,7 @@ def validate_plan(p: PlanParams, src: Path, margin_m: float, waypoints_free: boo
     if np.linalg.norm(np.subtract(p.query.goal_m, p.query.start_m)) < p.map.resolution_m_per_px:
         raise ScenarioError(f"{src}: key 'query.goal_m': the goal is the start (within a map cell, "
                             f"{p.map.resolution_m_per_px:g} m): nothing to plan; choose another goal")
-    for key, point in (("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m)):
+    for key, point in (("query.start_m", p.query.start_m), ("query.goal_m", p.query.goal_m), *goals):
         if checker.is_occupied(np.array([point]))[0]:
             raise ScenarioError(
                 f"{src}: key '{key}': ({point[0]:g}, {point[1]:g}) m lies inside an obstacle of the C-space "
