@@ -173,3 +173,65 @@ def test_a_bad_extra_goal_is_one_line_naming_it(override, key, why):
     with pytest.raises(ScenarioError) as err:
         load("plan-prm-many-queries", [override])
     assert "\n" not in str(err.value) and f"key '{key}'" in str(err.value) and why in str(err.value)
+
+
+def test_obstacle_based_samples_lie_just_outside_the_obstacles():
+    """Each pushed draw is free and within one step of the C-space obstacle it came out of (a ring of points
+    one step away holds an occupied one); the free draws are kept as drawn."""
+    from dezniro.plan import prm
+    from dezniro.tasks.plan import space_of
+
+    sc = load("plan-prm-obstacle")
+    _, space = space_of(sc.params, sc.source)
+    checker, step = space.checker, sc.params.prm.obstacle_step_m
+    rng = np.random.default_rng(7)
+    obstacle = prm.sample_obstacle(checker, 400, step, 3.0, np.random.default_rng(7))
+    uniform = prm.sample_uniform(checker, 400, rng)  # the same draws: the same generator state
+    assert not checker.is_occupied(obstacle.accepted).any()
+    kept = {tuple(p) for p in uniform.accepted}
+    pushed = np.array([p for p in obstacle.accepted if tuple(p) not in kept])
+    assert len(pushed) > 50 and len(obstacle.accepted) == len(uniform.accepted) + len(pushed)
+    ring = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    offsets = (step * 1.01) * np.column_stack([np.cos(ring), np.sin(ring)])
+    near = checker.is_occupied((pushed[:, None, :] + offsets[None]).reshape(-1, 2)).reshape(len(pushed), -1)
+    assert near.any(axis=1).all()
+
+
+def test_resampling_adds_draws_around_the_isolated_nodes_only():
+    from dezniro.plan import prm
+    from dezniro.tasks.plan import space_of
+
+    sc = load("plan-prm-resample")
+    _, space = space_of(sc.params, sc.source)
+    p = sc.params.prm
+    samples = prm.sample_uniform(space.checker, p.samples, np.random.default_rng(0))
+    roadmap = prm.build_roadmap(space.checker, samples.accepted, p.min_dist_m, p.max_dist_m, 0.0625)
+    lonely = prm.isolated(roadmap, p.resample_degree)
+    degree = np.zeros(len(roadmap.nodes), int)
+    for a, b in roadmap.edges:
+        degree[a] += 1
+        degree[b] += 1
+    assert lonely.tolist() == np.flatnonzero(degree < p.resample_degree).tolist()
+    more = prm.resample_around(space.checker, roadmap.nodes[lonely], p.resample_count, p.resample_radius_m,
+                               np.random.default_rng(1))
+    assert len(more.accepted) + len(more.rejected) == len(lonely) * p.resample_count
+    dist = np.linalg.norm(more.accepted[:, None] - roadmap.nodes[lonely][None], axis=2).min(axis=1)
+    assert np.all(dist <= p.resample_radius_m + 1e-12)
+    report = runner.evaluate(sc)
+    assert report["isolated_after"] < report["isolated_before"] and report["resampled_nodes"] > 0
+
+
+def test_the_labs_sampling_proposals_connect_a_sparse_roadmap_more_often():
+    """60 draws over 20 seeds (campaign prm-sampling): resampling around isolated nodes helps every sampler,
+    obstacle-based sampling helps uniform, and both together connect most often."""
+    plan = make_plan("prm-sampling")
+    found: dict[tuple[str, int], int] = {}
+    for r in plan.runs:
+        sc = load(str(plan.base), list(r.overrides))
+        key = (sc.params.prm.sampling, sc.params.prm.resample_degree)
+        found[key] = found.get(key, 0) + bool(runner.evaluate(sc)["path_found"])
+    assert sum(found.values()) and len(found) == 6
+    for sampling in ("uniform", "obstacle", "gaussian"):
+        assert found[(sampling, 3)] > found[(sampling, 0)]
+    assert found[("obstacle", 0)] > found[("uniform", 0)]
+    assert found[("obstacle", 3)] == max(found.values())

@@ -84,6 +84,16 @@ class MoreGoalsMetrics(MetricsRecord):
 
 
 @dataclass(frozen=True)
+class ResampleMetrics(MetricsRecord):
+    """Resampling around isolated nodes: how many nodes had fewer edges than asked before and after, and the
+    samples added around them."""
+
+    isolated_before: int
+    isolated_after: int
+    resampled_nodes: int
+
+
+@dataclass(frozen=True)
 class PrmMetrics(MetricsRecord):
     """PRM's samples drawn and accepted, and its roadmap's nodes and edges (Lazy PRM's work too)."""
 
@@ -93,6 +103,7 @@ class PrmMetrics(MetricsRecord):
     roadmap_edges: int
     lazy: LazyMetrics | None = None
     many: MoreGoalsMetrics | None = None
+    resampling: ResampleMetrics | None = None
 
 
 @dataclass(frozen=True)
@@ -187,6 +198,14 @@ class PrmConfig:
     sampling: prm.Sampling = "uniform"
     gaussian_sigma_m: float = field(default=0.5, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
     edges: Literal["checked", "lazy"] = "checked"
+    # Obstacle-based sampling: how a draw inside an obstacle is pushed out (along a random direction).
+    obstacle_step_m: float = field(default=0.0625, metadata={"gt": 0.0, "max": 10.0, "unit": "m"})
+    obstacle_max_m: float = field(default=3.0, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
+    # Resampling around isolated nodes (0: off): nodes with fewer edges than resample_degree get
+    # resample_count more draws within resample_radius_m, and the roadmap is built again with them.
+    resample_degree: int = field(default=0, metadata={"min": 0, "max": 1000})
+    resample_count: int = field(default=10, metadata={"min": 1, "max": 10_000})
+    resample_radius_m: float = field(default=1.5, metadata={"gt": 0.0, "max": 100.0, "unit": "m"})
     # Goals beyond [query] goal_m that the same roadmap answers from the same start (the lab's proposal: one
     # roadmap, many queries, one search from the start for all of them).
     more_goals_m: tuple[tuple[float, float], ...] = field(
@@ -198,6 +217,8 @@ class PrmConfig:
             return "min_dist_m", f"expected at most max_dist_m = {self.max_dist_m:g} m, got {self.min_dist_m:g}"
         if self.more_goals_m and self.edges == "lazy":
             return "more_goals_m", "expected edges = \"checked\": a lazy roadmap is checked for one query only"
+        if self.resample_degree and self.edges == "lazy":
+            return "resample_degree", "expected edges = \"checked\": a lazy roadmap has no degrees until searched"
         return None
 
 
@@ -270,8 +291,12 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
              rng: np.random.Generator) -> Plan:
     """Sample, build the roadmap, query it with Dijkstra."""
     checker = space.checker
-    samples = (prm.sample_uniform(checker, c.samples, rng) if c.sampling == "uniform"
-               else prm.sample_gaussian(checker, c.samples, c.gaussian_sigma_m, rng))
+    if c.sampling == "uniform":
+        samples = prm.sample_uniform(checker, c.samples, rng)
+    elif c.sampling == "gaussian":
+        samples = prm.sample_gaussian(checker, c.samples, c.gaussian_sigma_m, rng)
+    else:
+        samples = prm.sample_obstacle(checker, c.samples, c.obstacle_step_m, c.obstacle_max_m, rng)
     drawn = c.samples * (2 if c.sampling == "gaussian" else 1)
     if c.edges == "lazy":
         lazy = prm.lazy_query(checker, samples.accepted, start, goal, c.min_dist_m, c.max_dist_m, res)
@@ -285,10 +310,20 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
     else:
         t0 = time.perf_counter()
         roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
+        resampling = None
+        if c.resample_degree:
+            lonely = prm.isolated(roadmap, c.resample_degree)
+            more = prm.resample_around(checker, roadmap.nodes[lonely], c.resample_count, c.resample_radius_m, rng)
+            samples = prm.Samples(np.concatenate([samples.accepted, more.accepted]),
+                                  np.concatenate([samples.rejected, more.rejected]))
+            roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
+            resampling = ResampleMetrics(len(lonely), len(prm.isolated(roadmap, c.resample_degree)),
+                                         len(more.accepted))
         path = prm.query(roadmap, checker, start, goal).path
         first_s = time.perf_counter() - t0
         many = more_goals(c, roadmap, checker, start, first_s) if c.more_goals_m else None
-        metrics = PrmMetrics(drawn, len(samples.accepted), len(roadmap.nodes), len(roadmap.edges), many=many)
+        metrics = PrmMetrics(drawn, len(samples.accepted), len(roadmap.nodes), len(roadmap.edges), many=many,
+                             resampling=resampling)
     figure = Figure(samples=samples, roadmap=roadmap)
     if not len(path):
         return Plan(np.zeros((0, 2)), metrics, "the roadmap does not connect start and goal",

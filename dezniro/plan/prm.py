@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from dezniro.plan.graph import dijkstra, path_to, shortest_tree
 from dezniro.plan.grid import Checker
 
-Sampling = Literal["uniform", "gaussian"]
+Sampling = Literal["uniform", "gaussian", "obstacle"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,48 @@ def sample_gaussian(cspace: Checker, n_pairs: int, sigma_m: float, rng: np.rando
     accepted = np.concatenate([q1[keep1], q2[keep2]])
     rejected = np.concatenate([q1[~keep1], q2[~keep2]])
     return Samples(accepted=accepted, rejected=rejected)
+
+
+def sample_obstacle(cspace: Checker, n: int, step_m: float, max_m: float, rng: np.random.Generator) -> Samples:
+    """Obstacle-based sampling (Amato et al.'s OBPRM), the lab's proposal: every uniform draw that lands in an
+    obstacle is pushed out along a random direction, ``step_m`` at a time up to ``max_m``, to the first free
+    point, a node just outside the obstacle's surface; free draws are kept as they are. ``rejected`` holds
+    the draws that found no free point within ``max_m``."""
+    pts = _uniform_points(cspace, n, rng)
+    occ = cspace.is_occupied(pts)
+    inside = pts[occ]
+    angle = rng.uniform(0.0, 2.0 * np.pi, len(inside))
+    direction = np.column_stack([np.cos(angle), np.sin(angle)])
+    pushed = inside.copy()
+    found = np.zeros(len(inside), dtype=bool)
+    for k in range(1, int(np.floor(max_m / step_m + 1e-9)) + 1):
+        todo = np.flatnonzero(~found)
+        if not len(todo):
+            break
+        candidate = inside[todo] + direction[todo] * (k * step_m)
+        free = ~cspace.is_occupied(candidate)  # the map's outside counts as occupied
+        pushed[todo[free]] = candidate[free]
+        found[todo[free]] = True
+    return Samples(accepted=np.concatenate([pts[~occ], pushed[found]]), rejected=inside[~found])
+
+
+def isolated(roadmap: Roadmap, degree: int) -> NDArray[np.intp]:
+    """The nodes with fewer than ``degree`` edges."""
+    counts = np.bincount(roadmap.edges.ravel(), minlength=len(roadmap.nodes))
+    return np.flatnonzero(counts < degree)
+
+
+def resample_around(cspace: Checker, centres: NDArray[np.float64], per_node: int, radius_m: float,
+                    rng: np.random.Generator) -> Samples:
+    """The lab's other proposal, more samples where the roadmap is thin: ``per_node`` points drawn uniformly
+    in a disc of ``radius_m`` about each of ``centres``; the free ones are accepted."""
+    if not len(centres):
+        return Samples(np.zeros((0, 2)), np.zeros((0, 2)))
+    r = radius_m * np.sqrt(rng.uniform(0.0, 1.0, (len(centres), per_node)))
+    angle = rng.uniform(0.0, 2.0 * np.pi, (len(centres), per_node))
+    pts = (centres[:, None, :] + np.stack([r * np.cos(angle), r * np.sin(angle)], axis=-1)).reshape(-1, 2)
+    occ = cspace.is_occupied(pts)
+    return Samples(accepted=pts[~occ], rejected=pts[occ])
 
 
 @dataclass(frozen=True)
