@@ -169,3 +169,30 @@ def test_the_arm_only_model_puts_the_hand_where_the_whole_world_does():
         mujoco.mj_jacSite(arm, da, ja[:3], ja[3:], site_a)
         np.testing.assert_allclose(ja[:, joint_dof_indices(arm, "left")], jf[:, joint_dof_indices(full, "left")],
                                    atol=1e-12)
+
+
+def test_a_twist_from_noisy_positions_amplifies_the_noise_by_one_over_dt():
+    """The lab's remark, measured: the held hand's velocity jitter grows in proportion to the position noise
+    sigma (the same seeded readings, scaled: the loop is linear for small sigma), and as 1/dt of the twist's
+    finite difference: over a 5x range of dt the jitter changes 5x or more while jitter*dt/sigma stays within
+    1.5x. The first-order prediction with a servo that realises each command within its tick,
+    (sigma/dt)*sqrt(6/(2 - a)) with a = control tick/dt, bounds it from above (the servo lags). Without noise
+    the held hand does not move at all."""
+    import math
+
+    from dezniro import runner
+    from dezniro.tasks import load
+
+    def jitter(sigma, dt):
+        overrides = [f"sensor.position_noise_m={sigma}", f"controller.twist_dt_s={dt}"]
+        return runner.evaluate(load("velocity-noise", overrides))["hand_velocity_noise_m_s"]
+
+    assert jitter(0.0, 0.01) == 0.0
+    gains = {}
+    for dt in (0.01, 0.02, 0.05):
+        one, two = jitter(0.00002, dt), jitter(0.00004, dt)
+        assert two == pytest.approx(2 * one, rel=1e-4)  # linear in sigma (to 5e-6: J moves with q)
+        gains[dt] = one * dt / 0.00002
+        assert gains[dt] < math.sqrt(6 / (2 - 0.01 / dt))  # below the instant-servo prediction
+    assert jitter(0.00002, 0.01) > 5 * jitter(0.00002, 0.05)
+    assert max(gains.values()) < 1.5 * min(gains.values())  # jitter ~ sigma/dt

@@ -34,11 +34,16 @@ ELBOW_JOINTS = 4  # S0, S1, E0, E1 move the elbow
 
 
 class ArmState:
-    """One arm's indices and limits in a model, and its hand's pose and Jacobians read from MjData."""
+    """One arm's indices and limits in a model, and its hand's pose and Jacobians read from MjData. With a
+    ``position_noise_m`` σ the hand's position is measured as a sensor would: each reading off by a normal
+    error of σ on each axis (seeded by ``seed``), the lab's remark that a velocity from finite differences of
+    noisy positions amplifies the noise by 1/Δt."""
 
-    def __init__(self, model: mujoco.MjModel, side: str) -> None:
+    def __init__(self, model: mujoco.MjModel, side: str, position_noise_m: float = 0.0, seed: int = 0) -> None:
         self.model = model
         self.side = side
+        self.noise_m = position_noise_m
+        self._rng = np.random.default_rng([seed, 7919])
         self.qadr = np.array(joint_qpos_indices(model, side))
         self.dofs = np.array(joint_dof_indices(model, side))
         self.site = model.site(f"{side}/tcp").id
@@ -55,9 +60,12 @@ class ArmState:
         self._quat = np.zeros(4)
 
     def pose(self, data: mujoco.MjData) -> tuple[Vec, Vec]:
-        """The hand's (TCP site's) position [m] and orientation (w, x, y, z)."""
+        """The hand's (TCP site's) position [m], as measured (see the class), and orientation (w, x, y, z)."""
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site])
-        return data.site_xpos[self.site].copy(), self._quat.copy()
+        p = data.site_xpos[self.site].copy()
+        if self.noise_m > 0.0:
+            p += self._rng.normal(0.0, self.noise_m, 3)
+        return p, self._quat.copy()
 
     def hand_jacobian(self, data: mujoco.MjData) -> Vec:
         """The 6x7 TCP Jacobian (linear rows, then angular) over this arm's joints."""
@@ -136,12 +144,14 @@ class TwistPinv:
     """The lab's velocity law for one arm: q̇ = J⁺ T (+ N q̇₂), T the twist to the reference ``dt_s`` ahead."""
 
     def __init__(self, side: str, reference: PoseTrajectory, dt_s: float, eps: float,
-                 secondary: Secondary | None = None, project: bool = True) -> None:
+                 secondary: Secondary | None = None, project: bool = True, position_noise_m: float = 0.0,
+                 seed: int = 0) -> None:
         self.side, self.reference, self.dt, self.eps = side, reference, dt_s, eps
         self.secondary, self.project = secondary, project
+        self.noise_m, self.seed = position_noise_m, seed
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self.arm = ArmState(model, self.side)
+        self.arm = ArmState(model, self.side, self.noise_m, self.seed)
         if self.secondary is not None:
             self.secondary.reset(self.arm, data)
 

@@ -103,6 +103,15 @@ class VelocityControllerConfig:
     watchdog_periods: int = field(default=2, metadata={"min": 1, "max": 1000})
 
 
+@dataclass(frozen=True)
+class SensorConfig:
+    """How the controller measures the hand: ``position_noise_m``, a normal error of σ [m] on each axis of
+    every position reading (0: exact, as MuJoCo knows it). It feeds the lab's law (``controller.kind =
+    "pinv"``), whose twist is a finite difference of the measured position over ``twist_dt_s``."""
+
+    position_noise_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.05, "unit": "m"})
+
+
 @dataclass(frozen=True, kw_only=True)
 class VelocityParams(SimulationParams):
     """The velocity task's keys: which arm, its reference and controller, and the objects."""
@@ -112,6 +121,7 @@ class VelocityParams(SimulationParams):
     controller: VelocityControllerConfig = VelocityControllerConfig()
     bricks: tuple[BrickConfig, ...] = ()
     spheres: tuple[SphereConfig, ...] = ()
+    sensor: SensorConfig = SensorConfig()
 
 
 def quat_of(rpy: Sequence[float]) -> np.ndarray:
@@ -211,6 +221,7 @@ class VelocityMetrics(MetricsRecord):
     orientation_error_rms_deg: float
     orientation_error_max_deg: float
     tcp_speed_error_rms_m_s: float
+    hand_velocity_noise_m_s: float  # RMS of the hand's velocity tick to tick (a forward difference) off the reference's
     clamped_ticks: int
     limit_ticks: int
     other_arm_drift_m: float
@@ -252,6 +263,9 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
         if c.secondary == "elbow" and c.obstacle not in [s.name for s in p.spheres]:
             raise ScenarioError(f"{src}: key 'controller.obstacle': expected the name of a [[spheres]] entry, "
                                 f"got {c.obstacle!r}; valid: {', '.join(s.name for s in p.spheres) or '(none)'}")
+        if p.sensor.position_noise_m > 0 and c.kind == "mink":
+            raise ScenarioError(f"{src}: key 'sensor.position_noise_m': expected 0 with controller.kind = \"mink\" "
+                                "(the noisy position feeds the lab's twist, controller.kind = \"pinv\")")
         if c.secondary != "none" and c.kind == "mink":
             raise ScenarioError(f"{src}: key 'controller.secondary': the null-space tasks are the pinv law's; "
                                 "mink solves the frame task alone")
@@ -302,7 +316,8 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
             secondary = (Posture(q_des, c.posture_gain, c.twist_dt_s) if q_des is not None else
                          ElbowAway(c.obstacle, c.elbow_speed_m_s, c.elbow_influence_m, c.elbow_epsilon)
                          if c.secondary == "elbow" else None)
-            inner = TwistPinv(side, path, c.twist_dt_s, c.epsilon, secondary, c.project)
+            inner = TwistPinv(side, path, c.twist_dt_s, c.epsilon, secondary, c.project,
+                              p.sensor.position_noise_m, scenario.seed)
         stream = StopAt(inner, c.stop_commands_s) if c.stop_commands_s > 0 else inner
         watchdog_s = c.watchdog_periods * p.control_dt_s if c.watchdog else None
         gripper = Timeline(gripper=[(0.0, FINGER_OPEN_M)] + ([(close_s, FINGER_CLOSED_M)] if close_s else []))
@@ -400,6 +415,9 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
             orientation_error_rms_deg=float(np.sqrt(np.mean(ang**2))),
             orientation_error_max_deg=float(ang.max()),
             tcp_speed_error_rms_m_s=float(np.sqrt(np.mean(np.sum((speed - v_ref) ** 2, axis=1)))),
+            # tick to tick, the hand's displacement against the reference's over the same tick
+            hand_velocity_noise_m_s=float(np.sqrt(np.mean(np.sum((np.diff(pos, axis=0) - np.diff(p_ref, axis=0))
+                                                                 ** 2, axis=1))) / p.control_dt_s),
             clamped_ticks=int(np.count_nonzero(np.any(np.abs(ctrl) >= state.rate_limits - 1e-9, axis=1))),
             limit_ticks=int(np.count_nonzero(np.any((q >= hi - 0.01) | (q <= lo + 0.01), axis=1))),
             other_arm_drift_m=float(np.linalg.norm(other_tcp - other_tcp[0], axis=1).max()),
