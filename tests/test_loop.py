@@ -167,3 +167,40 @@ def test_logger_replay_equals_what_the_loop_saw(arm_model):
     assert arrays["ncon"].tolist() == probe.ncon and max(probe.ncon) > 0
     np.testing.assert_allclose(arrays["pos/ee"], Arm3().fk_many(arrays["qpos"]), atol=1e-9)
     assert arrays["time"][0] == 0.0 and arrays["time"][-1] == pytest.approx(2.0)
+
+
+class Ramp:
+    """Commands the tick number it saw (its time over the period) on every motor."""
+
+    def reset(self, model, data):
+        pass
+
+    def __call__(self, data):
+        return [round(data.time / 0.01) + 1.0] * 3
+
+
+class Seen:
+    """Records the controls the actuators hold after each command."""
+
+    def reset(self, model, data, n_ticks):
+        self.ctrl = []
+
+    def __call__(self, data):
+        self.ctrl.append(data.ctrl.copy())
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2, 5])
+def test_a_command_delay_reaches_the_actuators_that_many_ticks_late(arm_model, delay):
+    """Tick k's actuators hold the command of tick k - delay; the channel starts full of the first command
+    (as if sent before the start)."""
+    seen = Seen()
+    ep = episode(arm_model, 0.2, 0.01, [seen])
+    ep.command_delay_ticks = delay
+    loop.run(ep, Ramp())
+    applied = np.array(seen.ctrl)[:20, 0]  # the observers see each tick's controls after the command
+    expected = [max(k - delay, 0) + 1.0 for k in range(20)]
+    assert applied.tolist() == expected
+    seen2 = Seen()
+    ep.observers[:] = [seen2]
+    loop.run(ep, Ramp())  # the run's reset empties the channel: the same run again
+    assert np.array(seen2.ctrl)[:20, 0].tolist() == expected

@@ -196,3 +196,52 @@ def test_a_twist_from_noisy_positions_amplifies_the_noise_by_one_over_dt():
         assert gains[dt] < math.sqrt(6 / (2 - 0.01 / dt))  # below the instant-servo prediction
     assert jitter(0.00002, 0.01) > 5 * jitter(0.00002, 0.05)
     assert max(gains.values()) < 1.5 * min(gains.values())  # jitter ~ sigma/dt
+
+
+def test_velocity_control_oscillates_under_a_command_delay_where_position_control_only_lags():
+    """The lab's figure, on velocity-circle's circle: the twist law over one tick through the velocity servos
+    closes its loop through the command channel, so one tick of delay makes it oscillate against the speed
+    limits; the same law's joint reference through the position servos (the loop closed inside the servos)
+    only lags, and keeps the circle's shape."""
+    from dezniro import runner
+    from dezniro.tasks import load
+
+    def run(kind, delay):
+        return runner.evaluate(load("velocity-circle", [f'controller.kind="{kind}"', f"command_delay_ticks={delay}"]))
+
+    v0, v1 = run("pinv", 0), run("pinv", 1)
+    p0, p1, p5 = run("position", 0), run("position", 1), run("position", 5)
+    assert v0["position_error_rms_m"] < 1e-4 and v0["clamped_ticks"] == 0
+    assert v1["position_error_rms_m"] > 100 * v0["position_error_rms_m"] and v1["clamped_ticks"] > 100
+    assert v1["hand_velocity_noise_m_s"] > 10 * p5["hand_velocity_noise_m_s"]
+    assert p0["position_error_rms_m"] < p1["position_error_rms_m"] < p5["position_error_rms_m"] < 0.025
+    assert p1["position_error_rms_m"] < 1.5 * p0["position_error_rms_m"]
+    for m in (p0, p1, p5):
+        assert m["radial_error_max_m"] < 0.001  # the circle drawn, late
+
+
+def test_the_position_kind_draws_its_reference_with_the_twist_laws_joint_angles():
+    """Without delay the position servos' joint reference is the twist law's integrated motion: its hand
+    poses (FK of the reference, an independent check through MuJoCo's kinematics) lie on the circle."""
+    import mujoco
+    import numpy as np
+
+    from dezniro.tasks import load
+    from dezniro.tasks.velocity import VelocityTask
+
+    sc = load("velocity-circle", ['controller.kind="position"'])
+    built = VelocityTask().build(sc)
+    ref = built.controllers["left_arm"]
+    model = built.episode.model
+    data = mujoco.MjData(model)
+    qadr = [model.jnt_qposadr[model.joint(f"left/{j}").id] for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+    centre = np.array([0.75, 0.1, 1.23])
+    radial = []
+    for k in range(len(ref.refs)):
+        t = k * sc.params.control_dt_s
+        if 3.2 <= t <= 10.8:  # on the circle (after the 3 s move, before the turn ends)
+            data.qpos[qadr] = ref.refs[k]
+            mujoco.mj_kinematics(model, data)
+            p = data.site("left/tcp").xpos
+            radial.append(abs(np.hypot(p[0] - centre[0], p[1] - centre[1]) - 0.05))
+    assert max(radial) < 1e-3

@@ -174,6 +174,37 @@ class TwistPinv:
         return arm.limit(qd, q)
 
 
+class JointReference:
+    """Position control of the same hand motion (the lab's figure of position beside velocity control): the
+    lab's twist law integrated on the kinematic model before the run, q_ref(k+1) = q_ref(k) + Δt J⁺ T, from
+    the arm's start, and each tick's q_ref sent to the arm's position servos. The loop round the hand is
+    closed inside the servos, on the measured joints, not through the command channel."""
+
+    def __init__(self, model: mujoco.MjModel, side: str, reference: PoseTrajectory, dt_s: float, eps: float,
+                 q_start: Vec, control_dt_s: float, n_ticks: int) -> None:
+        scratch = mujoco.MjData(model)
+        scratch.qpos[:] = q_start
+        arm = ArmState(model, side)  # its limits are a velocity servo's: not applied to this reference
+        refs = np.empty((n_ticks + 1, len(arm.qadr)))
+        for k in range(n_ticks + 1):
+            scratch.time = k * control_dt_s
+            mujoco.mj_kinematics(model, scratch)
+            mujoco.mj_comPos(model, scratch)  # the Jacobian needs the bodies' centres
+            refs[k] = scratch.qpos[arm.qadr]
+            p_des, q_des, _ = reference.at(scratch.time + dt_s)
+            p, quat = arm.pose(scratch)
+            qd = dpinv_apply(arm.hand_jacobian(scratch), eps, twist(p, quat, p_des, q_des, dt_s))
+            scratch.qpos[arm.qadr] = np.clip(scratch.qpos[arm.qadr] + control_dt_s * qd, arm.lo, arm.hi)
+        self.refs, self.control_dt_s = refs, control_dt_s
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        pass
+
+    def __call__(self, data: mujoco.MjData) -> Vec:
+        k = min(round(data.time / self.control_dt_s), len(self.refs) - 1)
+        return self.refs[k]
+
+
 class MinkVelocity:
     """The same frame task solved by mink's differential IK each tick (a QP with the joint and speed limits as
     constraints), the joint velocities sent to this arm's servos. mink works on ``ik_model``, the world with

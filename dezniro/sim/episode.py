@@ -26,6 +26,7 @@ other data for the same model (a dm_control Physics) gets the same episode over 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -113,6 +114,9 @@ class Episode:
         observers: called after every command, and once more on the final state.
         changes: world changes at given times.
         groups: actuator groups by name (e.g. ``left_arm``), each an ordered tuple of actuator names.
+        command_delay_ticks: the commands reach the actuators this many control ticks late (a transport
+            delay, the lab's figure of position and velocity control under delay); the channel starts full of
+            the first command, as if it had been sent since before the start.
     """
 
     def __init__(
@@ -125,6 +129,7 @@ class Episode:
         observers: Sequence[Observer] = (),
         changes: Sequence[WorldChange] = (),
         groups: Mapping[str, tuple[str, ...]] | None = None,
+        command_delay_ticks: int = 0,
     ) -> None:
         if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             raise ScenarioError("the step loop splits mj_step into mj_step1/mj_step2, which RK4 does not allow")
@@ -138,6 +143,8 @@ class Episode:
         self.changes = sorted(changes, key=lambda c: c.time_s)
         self.groups = dict(groups) if groups is not None else {"all": tuple(_actuator_names(model))}
         self._initial_state = initial_state
+        self.command_delay_ticks = command_delay_ticks
+        self._in_flight: deque[np.ndarray] = deque()
         self.tick = 0  # control ticks run since the reset
         self._pending: list[WorldChange] = []
         self._next_change_s = math.inf
@@ -150,7 +157,7 @@ class Episode:
         """The same episode (model, duration, initial state, observers, world changes, groups) over ``data``:
         for an owner of its own data, such as a dm_control Physics."""
         return Episode(self.model, data, self.duration_s, self.control_dt_s, self._initial_state, self.observers,
-                       self.changes, self.groups)
+                       self.changes, self.groups, self.command_delay_ticks)
 
     @property
     def done(self) -> bool:
@@ -165,6 +172,7 @@ class Episode:
             self._initial_state(model, data, seed)
         self.seed = seed
         self.tick = 0
+        self._in_flight.clear()
         self._pending = list(self.changes)
         self._next_change_s = self._pending[0].time_s if self._pending else math.inf
         mujoco.mj_step1(model, data)
@@ -179,6 +187,12 @@ class Episode:
         data = self.data
         if self._pending and data.time + 1e-9 >= self._next_change_s:
             self._apply_changes()
+        if self.command_delay_ticks:
+            sent = np.array(command, dtype=np.float64)
+            if not self._in_flight:  # the first tick: the channel already holds this command, sent before
+                self._in_flight.extend(sent.copy() for _ in range(self.command_delay_ticks))
+            self._in_flight.append(sent)
+            command = self._in_flight.popleft()
         self._ctrl[:] = command
         for obs in self._observers:
             obs(data)

@@ -60,6 +60,8 @@ class SimulationParams:
 
     duration_s: float = field(metadata={"gt": 0.0, "max": 3600.0, "unit": "s"})
     control_dt_s: float = field(metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
+    # the commands reach the actuators this many control ticks late (0: the tick they are computed)
+    command_delay_ticks: int = field(default=0, metadata={"min": 0, "max": 1000})
     physics: PhysicsConfig = PhysicsConfig()
     video: VideoConfig = VideoConfig()
 
@@ -265,6 +267,8 @@ def build_run(task: SimulatedTask[Any, S, Any], scenario: Scenario[Any],
         UnreachablePose: as ``task.build``.
     """
     built = task.build(scenario)
+    if not isinstance(built, Ended):
+        built.episode.command_delay_ticks = scenario.params.command_delay_ticks
     if isinstance(built, Ended) or not (scenario.common.controllers or controllers):
         return built
     source = scenario.source

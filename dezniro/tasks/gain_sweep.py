@@ -159,7 +159,8 @@ def row_scenario(scenario: Scenario[GainSweepParams], row: GainRow) -> Scenario[
     """The arm scenario of one row: a step to the sweep target held for the whole duration."""
     p = scenario.params
     params = ArmTargetsParams(
-        duration_s=p.duration_s, control_dt_s=p.control_dt_s, physics=p.physics, video=p.video, model=p.model,
+        duration_s=p.duration_s, control_dt_s=p.control_dt_s, command_delay_ticks=p.command_delay_ticks,
+        physics=p.physics, video=p.video, model=p.model,
         controller=ControllerConfig(kp=row.per_joint(row.kp), ki=row.per_joint(row.ki), kd=row.per_joint(row.kd)),
         targets=TargetsConfig(
             xyz_m=(p.sweep.step_xyz_m,), move_s=0.0, hold_s=p.duration_s,

@@ -28,6 +28,7 @@ from dezniro.control.sequence import FINGER_CLOSED_M, FINGER_OPEN_M, GripperSequ
 from dezniro.control.velocity import (
     CommandStream,
     ElbowAway,
+    JointReference,
     MinkVelocity,
     Posture,
     StopAt,
@@ -85,9 +86,11 @@ class VelocityControllerConfig:
     ``secondary``: ``posture`` (towards another IK solution of the held pose) or ``elbow`` (away from the
     sphere ``obstacle``); ``project`` = false adds q̇₂ without the null-space projector. ``stop_commands_s``
     > 0 stops the command stream then (the lab's Ctrl-C); ``watchdog`` then zeroes the velocities once a
-    command is ``watchdog_periods`` control periods late."""
+    command is ``watchdog_periods`` control periods late. ``kind = "position"``: the same twist law integrated
+    on the kinematic model before the run, its joint angles sent to position servos (position control of the
+    same motion)."""
 
-    kind: Literal["pinv", "mink"] = "pinv"
+    kind: Literal["pinv", "mink", "position"] = "pinv"
     epsilon: float = field(default=1e-10, metadata={"gt": 0.0, "max": 1.0, "unit": "m²"})
     twist_dt_s: float = field(default=0.01, metadata={"gt": 0.0, "max": 1.0, "unit": "s"})
     secondary: Literal["none", "posture", "elbow"] = "none"
@@ -153,7 +156,7 @@ def build_world(p: VelocityParams) -> table.World:
     that integrator solves implicitly together with the contacts, with the results of the table's own 2 ms
     implicitfast step (a test compares every scenario's metrics); implicitfast at 5 ms lets the brick slip
     2 cm in the grasp."""
-    return table.build(DenirConfig.one_arm(p.arm, "velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
+    return table.build(DenirConfig.one_arm(p.arm, "position" if p.controller.kind == "position" else "velocity"), ObjectsConfig(bricks=p.bricks, spheres=p.spheres))
 
 
 @dataclass(frozen=True)
@@ -266,9 +269,12 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
         if p.sensor.position_noise_m > 0 and c.kind == "mink":
             raise ScenarioError(f"{src}: key 'sensor.position_noise_m': expected 0 with controller.kind = \"mink\" "
                                 "(the noisy position feeds the lab's twist, controller.kind = \"pinv\")")
-        if c.secondary != "none" and c.kind == "mink":
+        if c.secondary != "none" and c.kind != "pinv":
             raise ScenarioError(f"{src}: key 'controller.secondary': the null-space tasks are the pinv law's; "
-                                "mink solves the frame task alone")
+                                f"{c.kind} follows the frame task alone")
+        if p.sensor.position_noise_m > 0 and c.kind == "position":
+            raise ScenarioError(f"{src}: key 'sensor.position_noise_m': expected 0 with controller.kind = "
+                                "\"position\" (its joint reference is computed before the run)")
         if c.secondary == "posture" and p.reference.kind != "hold":
             raise ScenarioError(f"{src}: key 'controller.secondary': the posture task moves the arm while the hand "
                                 "holds its pose: use reference.kind = 'hold'")
@@ -310,20 +316,26 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
         mujoco.mju_mat2Quat(quat0, scratch.site(f"{side}/tcp").xmat)
         path, close_s = reference_of(r, p0, quat0)
         if c.kind == "mink":
-            inner: TwistPinv | MinkVelocity = MinkVelocity(side, path, c.twist_dt_s, c.mink_damping,
-                                                           arm_only_model(world.spec, side))
+            inner: TwistPinv | MinkVelocity | JointReference = MinkVelocity(
+                side, path, c.twist_dt_s, c.mink_damping, arm_only_model(world.spec, side))
+        elif c.kind == "position":
+            inner = JointReference(model, side, path, c.twist_dt_s, c.epsilon, q_start, p.control_dt_s,
+                                   round(p.duration_s / p.control_dt_s))
         else:
             secondary = (Posture(q_des, c.posture_gain, c.twist_dt_s) if q_des is not None else
                          ElbowAway(c.obstacle, c.elbow_speed_m_s, c.elbow_influence_m, c.elbow_epsilon)
                          if c.secondary == "elbow" else None)
             inner = TwistPinv(side, path, c.twist_dt_s, c.epsilon, secondary, c.project,
                               p.sensor.position_noise_m, scenario.seed)
-        stream = StopAt(inner, c.stop_commands_s) if c.stop_commands_s > 0 else inner
         watchdog_s = c.watchdog_periods * p.control_dt_s if c.watchdog else None
         gripper = Timeline(gripper=[(0.0, FINGER_OPEN_M)] + ([(close_s, FINGER_CLOSED_M)] if close_s else []))
         fingers = GripperSequence(gripper)
-        controllers: dict[str, Controller] = {f"{side}_arm": CommandStream(stream, watchdog_s),
-                                              f"{side}_gripper": fingers}
+        if isinstance(inner, JointReference):  # position servos hold the last target on their own
+            arm_controller: Controller = inner
+        else:
+            stream = StopAt(inner, c.stop_commands_s) if c.stop_commands_s > 0 else inner
+            arm_controller = CommandStream(stream, watchdog_s)
+        controllers: dict[str, Controller] = {f"{side}_arm": arm_controller, f"{side}_gripper": fingers}
         handouts = {f"{side}_arm": Handout(reference=lambda t: HandPose(*path.at(t)[:2]), settings=c, posture=q_des),
                     f"{side}_gripper": Handout(reference=lambda t: GripperReference(fingers.target(t)))}
         watch: dict[str, tuple[Sequence[int], Sequence[int]]] = dict(table.arm_contact_pairs(model))
@@ -349,8 +361,11 @@ class VelocityTask(SimulatedTask[VelocityParams, VelocityState, VelocityMetrics]
                           changes=world.changes, groups=world.groups)
         acts = tuple(model.actuator(a).id for a in world.groups[f"{side}_arm"])
         joints = [model.joint(f"{side}/{j}").id for j in ARM_JOINTS]
+        # a velocity servo's control range is the joint's speed limit; a position servo's is no speed at all
+        rates = (np.full(len(acts), np.inf) if c.kind == "position" else
+                 np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1))
         state = VelocityState(path, q_des, probes, tuple(idx), tuple(int(model.jnt_dofadr[j]) for j in joints), acts,
-                              np.abs(model.actuator_ctrlrange[list(acts)]).min(axis=1), model.jnt_range[joints].copy())
+                              rates, model.jnt_range[joints].copy())
         return Built(world.spec, episode, controllers, logger, state, handouts=handouts)
 
     def measure(self, params: VelocityParams, state: VelocityState, log: Arrays,
