@@ -5,7 +5,8 @@ A measured number in README.md is written between two markers that name where it
 
     <!--r brick-pass brick_target_error_m cm:.2f-->0.16<!--/r--> cm
 
-(scenario, metric, format; one written in backticks, as in the README's own instructions, is an example, not
+(scenario, metric, format; a campaign's numbers are ``campaign.NAME``'s, see ``campaign_results``; one
+written in backticks, as in the README's own instructions, is an example, not
 a marker), the format an optional scale before the colon (``cm``, ``mm``, ``deg``, ``pct``:
 metres to centimetres or millimetres, radians to degrees, a fraction to per cent; nothing: as measured) and a
 Python format spec after it. A boolean metric is written yes/no. GitHub hides the comments; the number shows.
@@ -40,6 +41,8 @@ RESULTS = ROOT / "results" / "results.json"
 MARK = re.compile(r"(?<!`)<!--r (?P<scenario>[\w.-]+) (?P<metric>\w+)(?: (?P<fmt>[^>]*?))?-->(?P<value>.*?)<!--/r-->")
 SCALES = {"": 1.0, "cm": 100.0, "mm": 1000.0, "deg": 180.0 / math.pi, "pct": 100.0}
 RUN = [sys.executable, "-c", "import sys; from dezniro.commands import run_scenario; sys.exit(run_scenario())"]
+SWEEP = [sys.executable, "-c", "import sys; from dezniro.commands import run_sweep; sys.exit(run_sweep())"]
+CAMPAIGN = "campaign."  # the results of campaign NAME are kept under "campaign.NAME"
 
 
 def formatted(value: Any, fmt: str) -> str:
@@ -102,6 +105,49 @@ def run_all(names: list[str], jobs: int) -> dict[str, dict[str, Any]]:
             return dict(sorted(pool.map(one, names)))
 
 
+def campaign_results(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """A campaign's summary.json flattened: for its grid point i (1, 2, ... in the summary's order) its grid
+    values (``point_i_<key>``), runs and successes, and each metric's statistics across its runs
+    (``point_i_<metric>_median``, ``_p5``, ``_p95``; for a yes/no metric ``_fraction_true`` and
+    ``_count_true``); wall times left out."""
+    out: dict[str, Any] = {"total_runs": summary["total_runs"]}
+    for i, point in enumerate(summary["points"], start=1):
+        head = f"point_{i}_"
+        out.update({f"{head}{key}": value for key, value in point["point"].items()})
+        out[f"{head}runs"], out[f"{head}succeeded"] = point["runs"], point["succeeded"]
+        for metric, stats in point["metrics"].items():
+            if metric.endswith("_wall_s"):
+                continue
+            for stat, value in stats.items():
+                if stat != "n":
+                    out[f"{head}{metric}_{stat}"] = value
+            if "fraction_true" in stats:
+                out[f"{head}{metric}_count_true"] = round(stats["fraction_true"] * stats["n"])
+    return dict(sorted(out.items()))
+
+
+def run_campaigns(names: list[str], jobs: int) -> dict[str, dict[str, Any]]:
+    """Every campaign as `run-sweep NAME` runs it (lean runs, ``jobs`` workers), one after the other."""
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="dezniro-campaigns-") as tmp:
+        for name in names:
+            folder = Path(tmp) / name
+            proc = subprocess.run([*SWEEP, name, "--out", str(folder), "--jobs", str(jobs)], capture_output=True,
+                                  text=True, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+            path = folder / "summary.json"
+            if not path.is_file():
+                raise SystemExit(f"results: campaign {name} wrote no summary (exit {proc.returncode}): "
+                                 f"{proc.stderr.strip().splitlines()[-1:] or ''}")
+            print(f"results: campaign {name}: exit {proc.returncode}", flush=True)
+            out[f"{CAMPAIGN}{name}"] = campaign_results(json.loads(path.read_text(encoding="utf-8")))
+    return out
+
+
+def campaign_names() -> list[str]:
+    """The shipped campaigns (scenarios/campaigns/*.toml)."""
+    return sorted(p.stem for p in (ROOT / "scenarios" / "campaigns").glob("*.toml"))
+
+
 def write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.partial")
@@ -122,8 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         from dezniro.scenario import scenario_files
 
         results = run_all(sorted(scenario_files()), args.jobs)
+        results.update(run_campaigns(campaign_names(), args.jobs))
         write_atomic(RESULTS, json.dumps(results, indent=1, sort_keys=True) + "\n")
-        print(f"results: {len(results)} scenarios into {RESULTS.relative_to(ROOT)}")
+        print(f"results: {len(results)} scenarios and campaigns into {RESULTS.relative_to(ROOT)}")
     new = render(text, results)
     if args.check:
         if new != text:

@@ -15,7 +15,25 @@ from dezniro.tasks import TASKS, load, task_of
 from dezniro.tasks.base import HEADLESS
 from dezniro.tasks.torque import TABLE_TIMESTEP_S
 
-SIMULATED = [n for n in sorted(scenario_files()) if envs.episode_scenario(load(n)) is not None]
+def _unreachable_by_design(name):
+    """A scenario whose point is that a pose is out of reach: its run ends before anything moves."""
+    return any(c.metric == "unreachable" for c in load(name).common.success)
+
+
+SIMULATED = [n for n in sorted(scenario_files())
+             if envs.episode_scenario(load(n)) is not None and not _unreachable_by_design(n)]
+UNREACHABLE = [n for n in sorted(scenario_files()) if _unreachable_by_design(n)]
+
+
+@pytest.mark.parametrize("name", UNREACHABLE)
+def test_a_scenario_out_of_reach_has_no_episode_to_step_and_says_why(name):
+    """brick-pass-lab-handover ends before anything moves: an environment of it is refused with the pose
+    and its residual, one line."""
+    from dezniro.errors import UnreachablePose
+
+    with pytest.raises(UnreachablePose) as err:
+        envs.load(name)
+    assert "\n" not in str(err.value) and "residual" in str(err.value)
 
 
 def test_every_task_that_simulates_has_a_scenario_here():

@@ -27,12 +27,29 @@ def test_every_number_the_readme_marks_reads_what_the_results_hold():
     assert not stale, f"README numbers differ from results.json (run make results): {stale[:5]}"
 
 
-def test_the_results_hold_every_shipped_scenario():
-    """A scenario added or removed without `make results` is caught here."""
-    assert set(RESULTS) == set(scenario_files())
+def test_the_results_hold_every_shipped_scenario_and_campaign():
+    """A scenario or a campaign added or removed without `make results` is caught here."""
+    campaigns = {f"campaign.{name}" for name in results_script.campaign_names()}
+    assert set(RESULTS) == set(scenario_files()) | campaigns
     for name, metrics in RESULTS.items():
-        assert metrics["scenario"] == name and "success" in metrics
         assert not [k for k in metrics if k.endswith("_wall_s")], "wall times are the machine's, not results"
+        if name in campaigns:
+            assert metrics["total_runs"] >= 1 and "point_1_runs" in metrics
+        else:
+            assert metrics["scenario"] == name and "success" in metrics
+
+
+def test_a_campaigns_summary_is_flattened_by_grid_point():
+    summary = {"total_runs": 3, "points": [
+        {"point": {"prm.sampling": "uniform"}, "runs": 2, "succeeded": 1,
+         "metrics": {"path_found": {"fraction_true": 0.5, "n": 2}, "planning_wall_s": {"median": 0.1, "n": 2},
+                     "length_ratio": {"median": 1.1, "p5": 1.0, "p95": 1.2, "n": 1}}},
+        {"point": {"prm.sampling": "obstacle"}, "runs": 1, "succeeded": 1,
+         "metrics": {"path_found": {"fraction_true": 1.0, "n": 1}}}]}
+    flat = results_script.campaign_results(summary)
+    assert flat["point_1_prm.sampling"] == "uniform" and flat["point_2_succeeded"] == 1
+    assert flat["point_1_path_found_count_true"] == 1 and flat["point_2_path_found_count_true"] == 1
+    assert flat["point_1_length_ratio_p95"] == 1.2 and not any("wall" in k for k in flat)
 
 
 def test_a_changed_number_is_caught():
