@@ -7,8 +7,9 @@ A measured number in README.md is written between two markers that name where it
 
 (scenario, metric, format; a campaign's numbers are ``campaign.NAME``'s, see ``campaign_results``; one
 written in backticks, as in the README's own instructions, is an example, not
-a marker), the format an optional scale before the colon (``cm``, ``mm``, ``deg``, ``pct``:
-metres to centimetres or millimetres, radians to degrees, a fraction to per cent; nothing: as measured) and a
+a marker), the format an optional scale before the colon (``cm``, ``mm``, ``milli``, ``deg``,
+``pct``: metres to centimetres or millimetres, any unit to its thousandths (rad to mrad), radians to degrees, a
+fraction to per cent; nothing: as measured) and a
 Python format spec after it. A boolean metric is written yes/no. GitHub hides the comments; the number shows.
 
     python scripts/results.py            # run every scenario (2 at a time), write results.json, the README
@@ -39,7 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 RESULTS = ROOT / "results" / "results.json"
 MARK = re.compile(r"(?<!`)<!--r (?P<scenario>[\w.-]+) (?P<metric>\w+)(?: (?P<fmt>[^>]*?))?-->(?P<value>.*?)<!--/r-->")
-SCALES = {"": 1.0, "cm": 100.0, "mm": 1000.0, "deg": 180.0 / math.pi, "pct": 100.0}
+SCALES = {"": 1.0, "cm": 100.0, "mm": 1000.0, "milli": 1000.0, "deg": 180.0 / math.pi, "pct": 100.0}
 RUN = [sys.executable, "-c", "import sys; from dezniro.commands import run_scenario; sys.exit(run_scenario())"]
 SWEEP = [sys.executable, "-c", "import sys; from dezniro.commands import run_sweep; sys.exit(run_sweep())"]
 CAMPAIGN = "campaign."  # the results of campaign NAME are kept under "campaign.NAME"
