@@ -148,12 +148,12 @@ def bench_controller_cost(name: str) -> dict[str, float]:
 RUN_SCENARIO = [sys.executable, "-c", "import sys; from dezniro.commands import run_scenario; sys.exit(run_scenario())"]
 
 
-def _timed(args: Sequence[str], repeats: int = 2) -> float:
+def _timed(args: Sequence[str], repeats: int = 2, env: dict[str, str] | None = None) -> float:
     """The best wall time [s] of a command, start to exit (a fresh interpreter each time)."""
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run(list(args), check=False, capture_output=True)
+        subprocess.run(list(args), check=False, capture_output=True, env=env)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -200,12 +200,16 @@ def bench_floors(prefix: str = "") -> dict[str, Any]:
             if simulated(sc) is None or task.name.endswith(("sweep", "compare")):
                 continue  # no physics, or many runs in one (their rows are the scenarios measured here)
             folder = root / name
-            whole = _timed([*RUN_SCENARIO, name, "--no-video", "--out", str(folder), "--force"])
+            # first with an empty plan cache (a scenario never run here), then again (its plans kept)
+            env = {**os.environ, "DEZNIRO_CACHE_DIR": str(root / f"cache-{name}")}
+            command = [*RUN_SCENARIO, name, "--no-video", "--out", str(folder), "--force"]
+            first = _timed(command, repeats=1, env=env)
+            whole = _timed(command, env=env)
             if not (folder / "scene.mjb").is_file():
                 runs[name] = {"whole_s": whole, "skipped": 1.0}
                 continue
             floor = physics_floor_s(folder)
-            runs[name] = {"sim_s": sc.params.duration_s, "whole_s": whole, "floor_s": floor,
+            runs[name] = {"sim_s": sc.params.duration_s, "first_s": first, "whole_s": whole, "floor_s": floor,
                           "ratio": whole / floor, "budget_s": (1.5 if task.name == "torque" else 2.0) * floor + 1.0}
         out["runs"] = runs
         out["costs"] = {name: bench_run_costs(name) for name in COSTED if name in runs}
@@ -254,14 +258,16 @@ def print_floors(r: dict[str, Any]) -> None:
     f = r["fixed"]
     print(f"\nfixed cost of a process: run-scenario --help {f['help_s']:.2f} s, --list {f['list_s']:.2f} s, "
           f"importing the runner and the task registry {f['import_runner_s']:.2f} s")
-    print("\n| scenario (simulated s) | whole run, headless [s] | real time | physics floor [s] | ratio | budget [s] | |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| scenario (simulated s) | first run [s] | run again [s] | real time | physics floor [s] | ratio "
+          "| budget [s] | |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, x in r["runs"].items():
         if "floor_s" not in x:
             continue
         ok = "within" if x["whole_s"] <= x["budget_s"] else "OVER"
-        print(f"| {name} ({x['sim_s']:.0f}) | {x['whole_s']:.2f} | {x['sim_s'] / x['whole_s']:.1f}x | "
-              f"{x['floor_s']:.2f} | {x['ratio']:.1f}x | {x['budget_s']:.2f} | {ok} |")
+        ok += "" if x.get("first_s", 0.0) <= x["budget_s"] else " (first run over)"
+        print(f"| {name} ({x['sim_s']:.0f}) | {x.get('first_s', math.nan):.2f} | {x['whole_s']:.2f} | "
+              f"{x['sim_s'] / x['whole_s']:.1f}x | {x['floor_s']:.2f} | {x['ratio']:.1f}x | {x['budget_s']:.2f} | {ok} |")
     for name, c in r.get("costs", {}).items():
         x = r["runs"][name]
         rest = x["whole_s"] - c["control_s"] - c["physics_s"]

@@ -14,6 +14,7 @@ a module's fixture.
 # isort: skip_file  (dezniro must be imported before mujoco: it chooses MuJoCo's GL backend)
 import ast
 import inspect
+import os
 import json
 import re
 import signal
@@ -31,6 +32,13 @@ import numpy as np
 import pytest
 
 from dezniro.paths import ASSETS_DIR
+
+# The IK's answers are kept in a folder of the test session's own (not the user's ~/.cache), shared by the
+# workers, which inherit it: every test sees a cache that started empty with this session.
+if "DEZNIRO_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["DEZNIRO_CACHE_DIR"] = tempfile.mkdtemp(prefix="dezniro-test-cache-")
 
 
 @pytest.fixture(scope="session")

@@ -90,3 +90,6 @@ def test_quaternions_of_matrices_are_scipys_to_the_bit():
     ours = from_matrices(matrices.reshape(-1, 9))
     theirs = np.roll(Rotation.from_matrix(matrices).as_quat(canonical=True), 1, axis=1)
     assert ours.tobytes() == theirs.tobytes()
+    # the sign as the formula gives it (what the velocity task's references use, SciPy's as_quat())
+    raw = from_matrices(matrices.reshape(-1, 9), canonical=False)
+    assert raw.tobytes() == np.roll(Rotation.from_matrix(matrices).as_quat(), 1, axis=1).tobytes()

@@ -13,14 +13,16 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation, Slerp
 
+from dezniro import cache
 from dezniro.errors import UnreachablePose
+from dezniro.kinematics import ik as ik_module
 from dezniro.kinematics.euler import rotation_from_rpy, rpy_from_rotation
 from dezniro.kinematics.ik import ArmIk
 from dezniro.robots.denir import ARM_JOINTS, ARMS, FINGERS, joint_qpos_indices
@@ -107,6 +109,8 @@ def straight_move(
     xyz: Vec3, rpy: Vec3,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Joint waypoints along the straight line (and slerp) from the TCP pose ``tcp_from`` to (xyz, rpy)."""
+    from scipy.spatial.transform import Rotation, Slerp  # 0.39 s to import: a sequence kept on disk skips it
+
     p0, r0 = tcp_from
     p1, r1 = np.asarray(xyz, dtype=float), rotation_from_rpy(*rpy)
     angle = float(np.linalg.norm((Rotation.from_matrix(r0).inv() * Rotation.from_matrix(r1)).as_rotvec()))
@@ -137,10 +141,37 @@ def layout(steps: tuple[StepConfig, ...]) -> tuple[list[tuple[float, float]], fl
     return windows, t_end
 
 
+SEQUENCES = cache.DiskCache("sequence", cache.salt([Path(__file__), Path(ik_module.__file__)]))
+
+
+def _packed(timelines: dict[str, Timeline]) -> dict[str, NDArray[np.float64]]:
+    """Timelines as arrays, for the disk."""
+    out: dict[str, NDArray[np.float64]] = {}
+    for side, tl in timelines.items():
+        out[f"{side}.gripper"] = np.array(tl.gripper, dtype=np.float64).reshape(-1, 2)
+        for i, m in enumerate(tl.moves):
+            out[f"{side}.{i}.t"], out[f"{side}.{i}.s"], out[f"{side}.{i}.q"] = np.array([m.t0, m.t1]), m.s, m.q
+    return out
+
+
+def _unpacked(arrays: dict[str, NDArray[np.float64]]) -> dict[str, Timeline]:
+    timelines = {}
+    for side in ARMS:
+        moves, i = [], 0
+        while f"{side}.{i}.t" in arrays:
+            t0, t1 = arrays[f"{side}.{i}.t"].tolist()
+            moves.append(Move(t0, t1, arrays[f"{side}.{i}.s"], arrays[f"{side}.{i}.q"]))
+            i += 1
+        timelines[side] = Timeline(moves, [(float(t), float(v)) for t, v in arrays[f"{side}.gripper"]])
+    return timelines
+
+
 def plan_sequence(
     model: mujoco.MjModel, q_start: NDArray[np.float64], steps: tuple[StepConfig, ...]
 ) -> tuple[dict[str, Timeline], float, list[tuple[float, float]]]:
-    """Solve every pose with IK and lay the steps out in time.
+    """Solve every pose with IK and lay the steps out in time. The answer is a pure function of the model,
+    the start and the steps: it is kept on disk (``dezniro.cache``), so a sequence planned before is read
+    back, the very bytes, without a solve.
 
     Returns:
         Each arm's timeline, the sequence's end time [s], and each step's (start, end) time.
@@ -148,7 +179,30 @@ def plan_sequence(
     Raises:
         UnreachablePose: a step's pose cannot be reached (the message names the step).
     """
-    ik = ArmIk(model)
+    key = SEQUENCES.key(cache.model_digest(model) if SEQUENCES.folder is not None else b"",
+                        np.asarray(q_start, dtype=np.float64).tobytes(), repr(steps).encode())
+    kept = SEQUENCES.get(key)
+    if isinstance(kept, str):
+        raise UnreachablePose(kept)
+    windows, t_end = layout(steps)
+    if kept is not None:
+        try:
+            return _unpacked(kept), t_end, windows
+        except (KeyError, ValueError):
+            pass  # an entry of another shape: plan again
+    try:
+        timelines, t_end, windows = _plan(model, q_start, steps)
+    except UnreachablePose as err:
+        SEQUENCES.put(key, str(err))
+        raise
+    SEQUENCES.put(key, _packed(timelines))
+    return timelines, t_end, windows
+
+
+def _plan(
+    model: mujoco.MjModel, q_start: NDArray[np.float64], steps: tuple[StepConfig, ...]
+) -> tuple[dict[str, Timeline], float, list[tuple[float, float]]]:
+    ik = ArmIk(model, kept=False)  # the whole sequence is kept (plan_sequence), not each of its many solves
     q = q_start.copy()
     idx = {side: joint_qpos_indices(model, side) for side in ARMS}
     goal = {side: q[idx[side]].copy() for side in ARMS}

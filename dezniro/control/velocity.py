@@ -15,12 +15,10 @@ Ctrl-C), the velocity servos keep the last command, as the lab saw; with a watch
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import Any, Protocol
 
-import mink
 import mujoco
 import numpy as np
-import qpsolvers
 from numpy.typing import NDArray
 
 from dezniro.control.cartesian import PoseTrajectory, min_jerk
@@ -220,6 +218,10 @@ class MinkVelocity:
         self.ik_model = ik_model
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        import mink  # the mink law's alone: the lab's law runs without it
+        import qpsolvers
+
+        self._mink, self._qpsolvers = mink, qpsolvers
         self.arm = ArmState(model, self.side)
         ik = self.ik_model
         self.cfg = mink.Configuration(ik)
@@ -228,9 +230,10 @@ class MinkVelocity:
         self._q = ik.qpos0.copy()
         self.task = mink.FrameTask(f"{self.side}/tcp", "site", position_cost=1.0, orientation_cost=1.0)
         speeds = {f"{self.side}/{j}": float(v) for j, v in zip(ARM_JOINTS, self.arm.speed)}
-        self.limits: list[mink.Limit] = [mink.ConfigurationLimit(ik), mink.VelocityLimit(ik, speeds)]
+        self.limits: list[Any] = [mink.ConfigurationLimit(ik), mink.VelocityLimit(ik, speeds)]
 
     def __call__(self, data: mujoco.MjData) -> Vec:
+        mink, qpsolvers = self._mink, self._qpsolvers
         p_des, q_des, _ = self.reference.at(data.time + self.dt)
         q = data.qpos[self.arm.qadr]
         self._q[self._ik_qadr] = q

@@ -4,18 +4,25 @@ Tasks: the TCP frame (position and orientation) and a light posture task towards
 configuration; limits: joint ranges and collision avoidance between the two arms and between each arm and
 the table. Only the chosen arm's joints move (the other arm and the brick are frozen). A pose that the arm
 cannot reach within tolerance raises UnreachablePose with the residuals, instead of moving somewhere else.
+
+A solve is a pure function of the model, the start configuration and the pose, so its answer is kept on
+disk (``dezniro.cache``) under the SHA-256 of exactly those inputs and of this solver (its source, mink's and
+MuJoCo's versions): a scenario run again reads its joint angles, the very bytes mink gave, instead of
+importing mink (0.43 s with qpsolvers and scipy.sparse) and iterating its QPs.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
-import mink
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro import cache
 from dezniro.errors import UnreachablePose
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.names import subtree_geoms
@@ -27,15 +34,18 @@ MAX_ITERATIONS = 600
 IK_DT_S = 0.05  # mink's integration step per iteration (a solver step, not simulated time)
 
 
-class ArmIk:
-    """IK for both arms of one model; ``solve`` works on its own Configuration, never the simulation's data."""
+class _MinkIk:
+    """mink's IK for both arms of one model, on its own Configuration (never the simulation's data)."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
+        import mink  # here, not at the module's import: a cached solve never needs it
+
+        self._mink = mink
         self.model = model
         self.configuration = mink.Configuration(model)
         table = [model.geom("table_top").id]
         arm_geoms = {side: subtree_geoms(model, f"{side}/s0") for side in ARMS}
-        self._limits: list[mink.Limit] = [
+        self._limits: list[Any] = [
             mink.ConfigurationLimit(model),
             mink.CollisionAvoidanceLimit(
                 model,
@@ -60,11 +70,8 @@ class ArmIk:
     def solve(
         self, q: NDArray[np.float64], side: str, xyz: Sequence[float], rpy: Sequence[float]
     ) -> NDArray[np.float64]:
-        """The full qpos with ``side``'s joints moved so its TCP reaches ``xyz`` [m] at ``rpy`` [rad].
-
-        Raises:
-            UnreachablePose: the residual stays above 0.1 mm or 0.1° after the iterations.
-        """
+        """As ``ArmIk.solve``, by mink."""
+        mink = self._mink
         cfg = self.configuration
         cfg.update(q.copy())
         target = mink.SE3.from_rotation_and_translation(
@@ -91,3 +98,44 @@ class ArmIk:
             f"[{', '.join(f'{v:g}' for v in rpy)}] rad: residual {np.linalg.norm(err[:3]) * 100:.1f} cm and "
             f"{math.degrees(float(np.linalg.norm(err[3:]))):.1f}° after {MAX_ITERATIONS} iterations"
         )
+
+
+SOLVER = cache.salt([Path(__file__)])  # what an answer depends on besides the model and the inputs
+
+
+class ArmIk:
+    """IK for both arms of one model (mink's, see ``_MinkIk``), its answers kept on disk (``dezniro.cache``)."""
+
+    def __init__(self, model: mujoco.MjModel, kept: bool = True) -> None:
+        """``kept`` off: every solve is mink's (for a caller that keeps its whole answer itself)."""
+        self.model = model
+        self.cache = cache.DiskCache("ik", SOLVER if kept else b"")
+        if not kept:
+            self.cache.folder = None
+        self._model = cache.model_digest(model) if self.cache.folder is not None else b""
+        self._solver: _MinkIk | None = None
+
+    def solve(
+        self, q: NDArray[np.float64], side: str, xyz: Sequence[float], rpy: Sequence[float]
+    ) -> NDArray[np.float64]:
+        """The full qpos with ``side``'s joints moved so its TCP reaches ``xyz`` [m] at ``rpy`` [rad].
+
+        Raises:
+            UnreachablePose: the residual stays above 0.1 mm or 0.1° after the iterations.
+        """
+        key = self.cache.key(self._model, np.asarray(q, dtype=np.float64).tobytes(), side.encode(),
+                             np.asarray(xyz, dtype=np.float64).tobytes(), np.asarray(rpy, dtype=np.float64).tobytes())
+        hit = self.cache.get(key)
+        if isinstance(hit, str):
+            raise UnreachablePose(hit)
+        if hit is not None and hit.get("q") is not None and hit["q"].shape == (self.model.nq,):
+            return hit["q"]
+        if self._solver is None:
+            self._solver = _MinkIk(self.model)
+        try:
+            answer = self._solver.solve(q, side, xyz, rpy)
+        except UnreachablePose as err:
+            self.cache.put(key, str(err))
+            raise
+        self.cache.put(key, {"q": answer})
+        return answer

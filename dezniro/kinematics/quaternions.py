@@ -13,9 +13,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def from_matrices(matrices: NDArray[np.float64]) -> NDArray[np.float64]:
+def from_matrices(matrices: NDArray[np.float64], canonical: bool = True) -> NDArray[np.float64]:
     """The canonical unit quaternions (w, x, y, z; w ≥ 0, and where w = 0 the first nonzero component positive)
-    of rotation matrices given as (..., 3, 3) or (..., 9) rows (MuJoCo's ``xmat``); shape (N, 4)."""
+    of rotation matrices given as (..., 3, 3) or (..., 9) rows (MuJoCo's ``xmat``); shape (N, 4). With
+    ``canonical`` off, the sign Shepperd's formula gives (SciPy's ``as_quat()`` without ``canonical``)."""
     m = np.asarray(matrices, dtype=float).reshape(-1, 3, 3)
     trace = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
     choice = np.argmax(np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2], trace], axis=1), axis=1)
@@ -34,6 +35,7 @@ def from_matrices(matrices: NDArray[np.float64]) -> NDArray[np.float64]:
         q[k] = np.stack(rows, axis=1)
     q /= np.sqrt(np.sum(q * q, axis=1))[:, None]
     x, y, z, w = q.T
-    flip = (w < 0) | ((w == 0) & ((x < 0) | ((x == 0) & ((y < 0) | ((y == 0) & (z < 0))))))
-    q[flip] *= -1.0
+    if canonical:
+        flip = (w < 0) | ((w == 0) & ((x < 0) | ((x == 0) & ((y < 0) | ((y == 0) & (z < 0))))))
+        q[flip] *= -1.0
     return np.roll(q, 1, axis=1)

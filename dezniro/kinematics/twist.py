@@ -8,10 +8,10 @@ Quaternions are (w, x, y, z), unit, Hamilton product, as MuJoCo's. Angular veloc
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dposv
 
 Vec = NDArray[np.float64]
 
@@ -78,6 +78,13 @@ def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
     return np.array([(dx - px) / dt_s, (dy - py) / dt_s, (dz - pz) / dt_s, rx / dt_s, ry / dt_s, rz / dt_s])
 
 
+def _dposv() -> Any:
+    """LAPACK's dposv through SciPy, imported by the first solve (0.25 s: a run that never solves skips it)."""
+    from scipy.linalg.lapack import dposv
+
+    return dposv
+
+
 def dpinv(j: Vec, eps: float) -> Vec:
     """The lab's damped pseudoinverse J⁺ = Jᵀ (J Jᵀ + ε I)⁻¹ (task E), ε > 0.
 
@@ -88,7 +95,7 @@ def dpinv(j: Vec, eps: float) -> Vec:
     j = np.asarray(j, dtype=float)
     a = j @ j.T
     a.flat[:: a.shape[0] + 1] += eps
-    _, x, info = dposv(a, j)
+    _, x, info = _dposv()(a, j)
     if info != 0:  # not positive definite: only for a degenerate J with a vanishing ε
         x = np.linalg.solve(a, j)
     return np.asarray(x.T, dtype=np.float64)
@@ -101,7 +108,7 @@ def dpinv_apply(j: Vec, eps: float, v: Vec) -> Vec:
     """
     a = j @ j.T
     a.flat[:: a.shape[0] + 1] += eps
-    _, x, info = dposv(a, v)
+    _, x, info = _dposv()(a, v)
     if info != 0:
         x = np.linalg.solve(a, v)
     return np.asarray(j.T @ x, dtype=np.float64)

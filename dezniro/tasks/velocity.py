@@ -19,7 +19,6 @@ from typing import Any, Literal
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from dezniro import plots
 from dezniro.control.cartesian import PoseTrajectory
@@ -35,6 +34,7 @@ from dezniro.control.velocity import (
     TwistPinv,
 )
 from dezniro.errors import ScenarioError
+from dezniro.kinematics import quaternions
 from dezniro.kinematics.euler import rotation_from_rpy
 from dezniro.kinematics.ik import ArmIk
 from dezniro.metrics import manipulation
@@ -129,7 +129,7 @@ class VelocityParams(SimulationParams):
 
 def quat_of(rpy: Sequence[float]) -> np.ndarray:
     """(w, x, y, z) of the lab's rpy."""
-    return Rotation.from_matrix(rotation_from_rpy(*rpy)).as_quat(scalar_first=True)
+    return quaternions.from_matrices(rotation_from_rpy(*rpy), canonical=False)[0]  # SciPy's, to the bit (a test)
 
 
 def reference_of(r: ReferenceConfig, p0: np.ndarray, q0: np.ndarray) -> tuple[PoseTrajectory, float | None]:

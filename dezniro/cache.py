@@ -1,0 +1,101 @@
+"""Plans kept on disk: answers that are pure functions of their inputs (an IK solve, a step sequence's joint
+waypoints), stored under the SHA-256 of exactly those inputs and of the code and libraries that computed
+them, so a scenario run again reads the very bytes it computed before instead of computing them (and
+importing mink and SciPy's rotations to do it).
+
+``DEZNIRO_CACHE_DIR`` names the folder (default ``$XDG_CACHE_HOME/dezniro``, else ``~/.cache/dezniro``;
+``off``: nothing is kept). An entry is an ``.npz`` of arrays, or a ``.txt`` with the message of an answer that
+was an error (a pose out of reach). Writes are atomic; a folder that cannot be written, or an entry that
+cannot be read, only means computing again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+from collections.abc import Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from dezniro.io import write_bytes_atomic
+
+Arrays = dict[str, NDArray[np.float64]]
+
+
+def root() -> Path | None:
+    """The cache's folder, or None when it is switched off."""
+    where = os.environ.get("DEZNIRO_CACHE_DIR")
+    if where is not None:
+        return None if where.strip().lower() in ("", "off") else Path(where)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dezniro"
+
+
+def salt(sources: Sequence[Path], libraries: Sequence[str] = ("mink", "mujoco", "numpy")) -> bytes:
+    """What an answer depends on besides its inputs: the computing code's source files and libraries."""
+    h = hashlib.sha256()
+    for path in sources:
+        h.update(path.read_bytes())
+    h.update("|".join(f"{name}={metadata.version(name)}" for name in libraries).encode())
+    return h.digest()
+
+
+def model_digest(model: mujoco.MjModel) -> bytes:
+    """The SHA-256 of a compiled model's binary (MuJoCo's MJB: every number that shapes a solve)."""
+    buffer = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return hashlib.sha256(buffer.tobytes()).digest()
+
+
+class DiskCache:
+    """One kind of answer (``kind`` names its folder) computed by code whose ``salt`` is given."""
+
+    def __init__(self, kind: str, code: bytes) -> None:
+        base = root()
+        self.folder = None if base is None else base / kind
+        self._code = code
+
+    def key(self, *parts: bytes) -> str | None:
+        """The entry name of these inputs (None: no cache)."""
+        if self.folder is None:
+            return None
+        h = hashlib.sha256(self._code)
+        for part in parts:
+            h.update(len(part).to_bytes(8, "little"))
+            h.update(part)
+        return h.hexdigest()
+
+    def get(self, key: str | None) -> Arrays | str | None:
+        """The arrays kept, an error's message, or None (no cache, no entry, or one that cannot be read)."""
+        if key is None or self.folder is None:
+            return None
+        try:
+            arrays = self.folder / f"{key}.npz"
+            if arrays.is_file():
+                with np.load(io.BytesIO(arrays.read_bytes()), allow_pickle=False) as z:
+                    return {name: z[name] for name in z.files}
+            failed = self.folder / f"{key}.txt"
+            if failed.is_file():
+                return failed.read_text(encoding="utf-8")
+        except (OSError, ValueError, KeyError):
+            return None
+        return None
+
+    def put(self, key: str | None, answer: Mapping[str, NDArray[np.float64]] | str) -> None:
+        """Keep an answer; a write that fails keeps nothing."""
+        if key is None or self.folder is None:
+            return
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            if isinstance(answer, str):
+                write_bytes_atomic(self.folder / f"{key}.txt", answer.encode("utf-8"))
+            else:
+                buf = io.BytesIO()
+                np.savez(buf, **dict(answer))  # type: ignore[arg-type]  # numpy's stub types allow_pickle among the arrays
+                write_bytes_atomic(self.folder / f"{key}.npz", buf.getvalue())
+        except OSError:
+            pass

@@ -1,0 +1,105 @@
+"""The IK's and the step sequences' answers kept on disk (dezniro.cache): a run again reads the very bytes mink gave,
+without importing mink; a pose out of reach is remembered with its message; an unreadable entry or an
+unwritable folder only means solving again."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dezniro.errors import UnreachablePose
+from dezniro.kinematics.ik import ArmIk
+from dezniro.robots.denir import arm_qpos
+from dezniro.tasks import load
+from dezniro.tasks.velocity import build_world
+
+POSE = ((0.75, 0.3, 1.15), (0.0, 3.14159265, 0.0))
+FAR = ((0.75, 0.5, 1.18), (-1.5707963, 0.0, 3.14159265))  # the lab's infeasible hand-over
+
+
+@pytest.fixture
+def model():
+    return build_world(load("velocity-pick").params).spec.compile()
+
+
+def solve(model, pose):
+    ik = ArmIk(model)
+    return ik, ik.solve(arm_qpos(model, model.qpos0), "left", *pose)
+
+
+def test_a_cached_answer_is_the_solvers_to_the_bit(model, tmp_path, monkeypatch):
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", "off")
+    _, fresh = solve(model, POSE)
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    first_ik, first = solve(model, POSE)
+    again_ik, again = solve(model, POSE)
+    assert first.tobytes() == fresh.tobytes() == again.tobytes()
+    assert first_ik._solver is not None and again_ik._solver is None, "the second answer came from the disk"
+    assert len(list((tmp_path / "ik").glob("*.npz"))) == 1
+
+
+def test_a_pose_out_of_reach_is_remembered_with_its_message(model, tmp_path, monkeypatch):
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    with pytest.raises(UnreachablePose) as first:
+        solve(model, FAR)
+    ik = ArmIk(model)
+    with pytest.raises(UnreachablePose) as again:
+        ik.solve(arm_qpos(model, model.qpos0), "left", *FAR)
+    assert str(first.value) == str(again.value) and "residual" in str(again.value) and ik._solver is None
+
+
+def test_a_broken_entry_or_an_unwritable_folder_means_solving_again(model, tmp_path, monkeypatch):
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    _, good = solve(model, POSE)
+    (entry,) = (tmp_path / "ik").glob("*.npz")
+    entry.write_bytes(b"not an array")
+    ik, answer = solve(model, POSE)
+    assert answer.tobytes() == good.tobytes() and ik._solver is not None
+    blocked = tmp_path / "file"
+    blocked.write_text("a file where the folder would be")
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(blocked))
+    _, answer = solve(model, POSE)
+    assert answer.tobytes() == good.tobytes()
+
+
+def test_another_start_or_pose_is_another_entry(model, tmp_path, monkeypatch):
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    ik = ArmIk(model)
+    q0 = arm_qpos(model, model.qpos0)
+    a = ik.solve(q0, "left", *POSE)
+    b = ik.solve(q0, "left", (0.75, 0.25, 1.15), POSE[1])
+    moved = q0.copy()
+    moved[0] += 1e-9  # a start one nanoradian away: not the same question
+    ik.solve(moved, "left", *POSE)
+    assert len(list((tmp_path / "ik").glob("*.npz"))) == 3 and not np.array_equal(a, b)
+
+
+IMPORTED = """
+import sys
+from dezniro.commands import run_scenario
+sys.argv = ["run-scenario", *sys.argv[1:]]
+try:
+    run_scenario()
+except SystemExit:
+    pass
+print("mink" in sys.modules, file=sys.stderr)
+"""
+
+
+def test_a_scenario_run_again_needs_no_mink_and_gives_the_same_run(tmp_path):
+    """pick-place twice with one cache: the second run never imports mink, and its metrics are the first's
+    to the byte (the trajectory too)."""
+    env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
+    loaded = []
+    for name in ("first", "again"):
+        proc = subprocess.run([sys.executable, "-c", IMPORTED, "pick-place", "--no-video", "--out",
+                               str(tmp_path / name)], capture_output=True, text=True, env=env, timeout=300)
+        loaded.append(proc.stderr.strip().splitlines()[-1])
+    assert loaded == ["True", "False"]
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}  # noqa: E731
+    assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
+    a, b = np.load(tmp_path / "first" / "trajectory.npz"), np.load(tmp_path / "again" / "trajectory.npz")
+    assert all(a[k].tobytes() == b[k].tobytes() for k in a.files)
