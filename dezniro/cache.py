@@ -54,10 +54,14 @@ def model_digest(model: mujoco.MjModel) -> bytes:
 class DiskCache:
     """One kind of answer (``kind`` names its folder) computed by code whose ``salt`` is given."""
 
-    def __init__(self, kind: str, code: bytes) -> None:
-        base = root()
-        self.folder = None if base is None else base / kind
-        self._code = code
+    def __init__(self, kind: str, code: bytes, enabled: bool = True) -> None:
+        self.kind, self._code, self.enabled = kind, code, enabled
+
+    @property
+    def folder(self) -> Path | None:
+        """Where the entries are, read from the environment at each use (None: nothing kept)."""
+        base = root() if self.enabled else None
+        return None if base is None else base / self.kind
 
     def key(self, *parts: bytes) -> str | None:
         """The entry name of these inputs (None: no cache)."""
@@ -71,14 +75,15 @@ class DiskCache:
 
     def get(self, key: str | None) -> Arrays | str | None:
         """The arrays kept, an error's message, or None (no cache, no entry, or one that cannot be read)."""
-        if key is None or self.folder is None:
+        folder = self.folder
+        if key is None or folder is None:
             return None
         try:
-            arrays = self.folder / f"{key}.npz"
+            arrays = folder / f"{key}.npz"
             if arrays.is_file():
                 with np.load(io.BytesIO(arrays.read_bytes()), allow_pickle=False) as z:
                     return {name: z[name] for name in z.files}
-            failed = self.folder / f"{key}.txt"
+            failed = folder / f"{key}.txt"
             if failed.is_file():
                 return failed.read_text(encoding="utf-8")
         except (OSError, ValueError, KeyError):
@@ -87,15 +92,16 @@ class DiskCache:
 
     def put(self, key: str | None, answer: Mapping[str, NDArray[np.float64]] | str) -> None:
         """Keep an answer; a write that fails keeps nothing."""
-        if key is None or self.folder is None:
+        folder = self.folder
+        if key is None or folder is None:
             return
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
+            folder.mkdir(parents=True, exist_ok=True)
             if isinstance(answer, str):
-                write_bytes_atomic(self.folder / f"{key}.txt", answer.encode("utf-8"))
+                write_bytes_atomic(folder / f"{key}.txt", answer.encode("utf-8"))
             else:
                 buf = io.BytesIO()
                 np.savez(buf, **dict(answer))  # type: ignore[arg-type]  # numpy's stub types allow_pickle among the arrays
-                write_bytes_atomic(self.folder / f"{key}.npz", buf.getvalue())
+                write_bytes_atomic(folder / f"{key}.npz", buf.getvalue())
         except OSError:
             pass

@@ -331,6 +331,7 @@ def test_sigterm_mid_run_is_handled_as_ctrl_c(tmp_path, recording_run):
 def test_mink_without_a_solution_is_an_unreachable_pose(monkeypatch):
     import mink
 
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", "off")  # mink itself must be asked, not a plan kept before
     from dezniro.errors import UnreachablePose
 
     def infeasible(*args, **kwargs):

@@ -109,10 +109,8 @@ class ArmIk:
     def __init__(self, model: mujoco.MjModel, kept: bool = True) -> None:
         """``kept`` off: every solve is mink's (for a caller that keeps its whole answer itself)."""
         self.model = model
-        self.cache = cache.DiskCache("ik", SOLVER if kept else b"")
-        if not kept:
-            self.cache.folder = None
-        self._model = cache.model_digest(model) if self.cache.folder is not None else b""
+        self.cache = cache.DiskCache("ik", SOLVER, enabled=kept)
+        self._model: bytes | None = None  # the model's digest, made by the first solve that keeps its answer
         self._solver: _MinkIk | None = None
 
     def solve(
@@ -123,7 +121,9 @@ class ArmIk:
         Raises:
             UnreachablePose: the residual stays above 0.1 mm or 0.1° after the iterations.
         """
-        key = self.cache.key(self._model, np.asarray(q, dtype=np.float64).tobytes(), side.encode(),
+        if self._model is None and self.cache.folder is not None:
+            self._model = cache.model_digest(self.model)
+        key = self.cache.key(self._model or b"", np.asarray(q, dtype=np.float64).tobytes(), side.encode(),
                              np.asarray(xyz, dtype=np.float64).tobytes(), np.asarray(rpy, dtype=np.float64).tobytes())
         hit = self.cache.get(key)
         if isinstance(hit, str):
