@@ -87,20 +87,26 @@ def kept(metrics: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in sorted(metrics.items()) if not k.endswith("_wall_s")}
 
 
+def _run_for(what: str, command: list[str], written: Path) -> dict[str, Any]:
+    """Run ``command`` (a fresh process, headless) and read back the JSON file it must write."""
+    proc = subprocess.run(command, capture_output=True, text=True, check=False,
+                          env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    if not written.is_file():
+        raise SystemExit(f"results: {what} wrote no {written.name} (exit {proc.returncode}): "
+                         f"{proc.stderr.strip().splitlines()[-1:] or ''}")
+    print(f"results: {what}: exit {proc.returncode}", flush=True)
+    data: dict[str, Any] = json.loads(written.read_text(encoding="utf-8"))
+    return data
+
+
 def run_all(names: list[str], jobs: int) -> dict[str, dict[str, Any]]:
     """Every scenario headless, ``jobs`` at a time, each in its own process (as a person runs it): its
     metrics.json, read back."""
     with tempfile.TemporaryDirectory(prefix="dezniro-results-") as tmp:
         def one(name: str) -> tuple[str, dict[str, Any]]:
             out = Path(tmp) / name
-            proc = subprocess.run([*RUN, name, "--outputs", "lean", "--out", str(out)], capture_output=True,
-                                  text=True, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
-            path = out / "metrics.json"
-            if not path.is_file():
-                raise SystemExit(f"results: {name} wrote no metrics (exit {proc.returncode}): "
-                                 f"{proc.stderr.strip().splitlines()[-1:] or ''}")
-            print(f"results: {name}: exit {proc.returncode}", flush=True)
-            return name, kept(json.loads(path.read_text(encoding="utf-8")))
+            command = [*RUN, name, "--outputs", "lean", "--out", str(out)]
+            return name, kept(_run_for(name, command, out / "metrics.json"))
 
         with ThreadPoolExecutor(jobs) as pool:
             return dict(sorted(pool.map(one, names)))
@@ -133,14 +139,8 @@ def run_campaigns(names: list[str], jobs: int) -> dict[str, dict[str, Any]]:
     with tempfile.TemporaryDirectory(prefix="dezniro-campaigns-") as tmp:
         for name in names:
             folder = Path(tmp) / name
-            proc = subprocess.run([*SWEEP, name, "--out", str(folder), "--jobs", str(jobs)], capture_output=True,
-                                  text=True, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
-            path = folder / "summary.json"
-            if not path.is_file():
-                raise SystemExit(f"results: campaign {name} wrote no summary (exit {proc.returncode}): "
-                                 f"{proc.stderr.strip().splitlines()[-1:] or ''}")
-            print(f"results: campaign {name}: exit {proc.returncode}", flush=True)
-            out[f"{CAMPAIGN}{name}"] = campaign_results(json.loads(path.read_text(encoding="utf-8")))
+            command = [*SWEEP, name, "--out", str(folder), "--jobs", str(jobs)]
+            out[f"{CAMPAIGN}{name}"] = campaign_results(_run_for(f"campaign {name}", command, folder / "summary.json"))
     return out
 
 
