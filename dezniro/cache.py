@@ -17,6 +17,7 @@ import os
 from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -24,7 +25,7 @@ from numpy.typing import NDArray
 
 from dezniro.io import write_bytes_atomic
 
-Arrays = dict[str, NDArray[np.float64]]
+Arrays = dict[str, NDArray[Any]]
 
 
 def root() -> Path | None:
@@ -90,7 +91,7 @@ class DiskCache:
             return None
         return None
 
-    def put(self, key: str | None, answer: Mapping[str, NDArray[np.float64]] | str) -> None:
+    def put(self, key: str | None, answer: Mapping[str, NDArray[Any]] | str) -> None:
         """Keep an answer; a write that fails keeps nothing."""
         folder = self.folder
         if key is None or folder is None:

@@ -103,3 +103,42 @@ def test_a_scenario_run_again_needs_no_mink_and_gives_the_same_run(tmp_path):
     assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
     a, b = np.load(tmp_path / "first" / "trajectory.npz"), np.load(tmp_path / "again" / "trajectory.npz")
     assert all(a[k].tobytes() == b[k].tobytes() for k in a.files)
+
+
+MAP_IMPORTS = IMPORTED.replace('print("mink" in sys.modules, file=sys.stderr)',
+                               'print("scipy.ndimage" in sys.modules, file=sys.stderr)')
+
+
+def test_a_maps_grids_kept_on_disk_are_the_computed_ones_and_skip_scipy_ndimage(tmp_path):
+    """A plan run twice with one cache: the second run never imports scipy.ndimage (the C-space's dilation
+    and the distance field are read back), and plans and measures exactly what the first did."""
+    env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
+    loaded = []
+    for name in ("first", "again"):
+        proc = subprocess.run([sys.executable, "-c", MAP_IMPORTS, "plan-prm", "--out", str(tmp_path / name)],
+                              capture_output=True, text=True, env=env, timeout=300)
+        loaded.append(proc.stderr.strip().splitlines()[-1])
+    assert loaded == ["True", "False"]
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}  # noqa: E731
+    assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
+    assert (tmp_path / "first" / "path.csv").read_bytes() == (tmp_path / "again" / "path.csv").read_bytes()
+
+
+def test_a_kept_cspace_and_distance_field_equal_the_fresh_ones(tmp_path, monkeypatch):
+    from dezniro.paths import ASSETS_DIR
+    from dezniro.plan.clearance import DistanceField
+    from dezniro.plan.grid import dilate, load_map
+
+    grid = load_map(ASSETS_DIR / "maps" / "denir_map.png", 0.0625, (-10.1, -10.1))
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", "off")
+    fresh_c, fresh_f = dilate(grid, "disc", 1.0), DistanceField.of(grid)
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    dilate(grid, "disc", 1.0), DistanceField.of(grid)  # computed and kept
+    kept_c, kept_f = dilate(grid, "disc", 1.0), DistanceField.of(grid)  # read back
+    assert len(list((tmp_path / "grids").glob("*.npz"))) == 2
+    assert kept_c.occupied.tobytes() == fresh_c.occupied.tobytes() and kept_c.occupied.dtype == bool
+    assert kept_f.distance.tobytes() == fresh_f.distance.tobytes()
+    assert (kept_f.spacing_m, kept_f.origin_m) == (fresh_f.spacing_m, fresh_f.origin_m)
+    square = dilate(grid, "square", 1.0)  # another footprint: another entry, another C-space
+    assert square.occupied.tobytes() != fresh_c.occupied.tobytes()
+    assert len(list((tmp_path / "grids").glob("*.npz"))) == 3

@@ -25,9 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
-from dezniro.plan.grid import OccupancyMap
+from dezniro.plan.grid import GRIDS, OccupancyMap, grid_bytes
 
 REFINE = 4  # lattice points per map cell along each axis
 SCALAR_BELOW = 4  # segments_free checks this few segments one by one on plain floats
@@ -47,7 +46,15 @@ class DistanceField:
     @classmethod
     def of(cls, grid: OccupancyMap) -> DistanceField:
         """The field of a map: obstacle squares (and a frame of one cell outside the map) marked on the
-        lattice, then scipy's exact Euclidean distance transform."""
+        lattice, then scipy's exact Euclidean distance transform; kept on disk (``dezniro.cache``) like the
+        C-space, so a map's field computed before is read back without scipy.ndimage."""
+        key = GRIDS.key(b"distance", grid_bytes(grid))
+        kept = GRIDS.get(key)
+        if isinstance(kept, dict) and {"distance", "spacing", "origin"} <= set(kept):
+            x, y = kept["origin"].tolist()
+            return cls(kept["distance"], float(kept["spacing"][0]), (x, y))
+        from scipy import ndimage  # 0.3 s to import
+
         ny, nx = grid.shape
         framed = np.ones((ny + 2, nx + 2), dtype=bool)
         framed[1:-1, 1:-1] = grid.occupied
@@ -59,7 +66,10 @@ class DistanceField:
         lattice = ndimage.binary_dilation(cells, structure=np.ones((k + 1, k + 1), dtype=bool), origin=-(k // 2))
         s = grid.resolution_m
         distance = ndimage.distance_transform_edt(~lattice, sampling=s / k)
-        return cls(np.asarray(distance, dtype=float), s / k, (grid.origin_m[0] - s, grid.origin_m[1] - s))
+        field = cls(np.asarray(distance, dtype=float), s / k, (grid.origin_m[0] - s, grid.origin_m[1] - s))
+        GRIDS.put(key, {"distance": field.distance, "spacing": np.array([field.spacing_m]),
+                        "origin": np.array(field.origin_m)})
+        return field
 
     def at(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """A lower bound of the distance [m] from each point p to the nearest obstacle: field(g) − |p − g| at

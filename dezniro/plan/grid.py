@@ -17,6 +17,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from dezniro import cache
 from dezniro.errors import ScenarioError
 
 Footprint = Literal["disc", "square"]
@@ -200,7 +201,15 @@ def dilate(grid: OccupancyMap, kind: Footprint, width_m: float) -> OccupancyMap:
     the disc of an obstacle cell exactly when its squared distance in cells to the nearest one is at most the
     radius squared, which is the mask's own rule, so the result is the same cells (a test checks it against
     ``binary_dilation``) in a fifth of the time on the lab's map.
+
+    The C-space is a pure function of the grid and the robot: it is kept on disk (``dezniro.cache``), so a
+    map dilated before is read back, the very cells, without scipy.ndimage (0.3 s to import).
     """
+    key = GRIDS.key(b"cspace", grid_bytes(grid), repr((kind, width_m)).encode())
+    kept = GRIDS.get(key)
+    if isinstance(kept, dict) and kept.get("occupied") is not None and kept["occupied"].shape == grid.shape:
+        return OccupancyMap(occupied=kept["occupied"].astype(bool), resolution_m=grid.resolution_m,
+                            origin_m=grid.origin_m)
     from scipy import ndimage  # 0.3 s to import: the runs that plan import it, not every run
 
     if kind == "disc" and grid.occupied.any():
@@ -209,4 +218,15 @@ def dilate(grid: OccupancyMap, kind: Footprint, width_m: float) -> OccupancyMap:
         grown = squared <= radius**2
     else:
         grown = ndimage.binary_dilation(grid.occupied, structure=footprint_mask(kind, width_m, grid.resolution_m))
+    GRIDS.put(key, {"occupied": np.asarray(grown, dtype=bool)})
     return OccupancyMap(occupied=np.asarray(grown), resolution_m=grid.resolution_m, origin_m=grid.origin_m)
+
+
+GRIDS = cache.DiskCache("grids", cache.salt([Path(__file__), Path(__file__).with_name("clearance.py")],
+                                            ("numpy", "scipy")))
+
+
+def grid_bytes(grid: OccupancyMap) -> bytes:
+    """What a grid's derived grids depend on: its cells, shape, resolution and origin."""
+    cells = np.ascontiguousarray(grid.occupied, dtype=bool)
+    return cells.tobytes() + repr((cells.shape, grid.resolution_m, grid.origin_m)).encode()
