@@ -96,10 +96,10 @@ def test_a_scenario_run_again_needs_no_mink_and_gives_the_same_run(tmp_path):
     loaded = []
     for name in ("first", "again"):
         proc = subprocess.run([sys.executable, "-c", IMPORTED, "pick-place", "--no-video", "--out",
-                               str(tmp_path / name)], capture_output=True, text=True, env=env, timeout=300)
+                               str(tmp_path / name)], capture_output=True, text=True, env=env, timeout=300, check=False)
         loaded.append(proc.stderr.strip().splitlines()[-1])
     assert loaded == ["True", "False"]
-    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}  # noqa: E731
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}
     assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
     a, b = np.load(tmp_path / "first" / "trajectory.npz"), np.load(tmp_path / "again" / "trajectory.npz")
     assert all(a[k].tobytes() == b[k].tobytes() for k in a.files)
@@ -116,10 +116,10 @@ def test_a_maps_grids_kept_on_disk_are_the_computed_ones_and_skip_scipy_ndimage(
     loaded = []
     for name in ("first", "again"):
         proc = subprocess.run([sys.executable, "-c", MAP_IMPORTS, "plan-prm", "--out", str(tmp_path / name)],
-                              capture_output=True, text=True, env=env, timeout=300)
+                              capture_output=True, text=True, env=env, timeout=300, check=False)
         loaded.append(proc.stderr.strip().splitlines()[-1])
     assert loaded == ["True", "False"]
-    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}  # noqa: E731
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}
     assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
     assert (tmp_path / "first" / "path.csv").read_bytes() == (tmp_path / "again" / "path.csv").read_bytes()
 
