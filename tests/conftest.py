@@ -207,3 +207,26 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     if lost:
         raise pytest.UsageError(f"pytest-xdist did not group {len(lost)} tests (first: {lost[0]}); pytest and "
                                 "pytest-xdist as pinned in requirements.lock group them")
+
+
+# What a command imports, run as its console script runs it: the modules of ``HEAVY`` it loaded, one per line.
+IMPORTED = """
+import sys
+from dezniro.commands import run_scenario
+sys.argv = ["run-scenario", *sys.argv[1:]]
+try:
+    run_scenario()
+except SystemExit:
+    pass
+heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy.spatial", "scipy.sparse", "scipy.ndimage",
+         "scipy.optimize", "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
+print("\\n".join(m for m in heavy if m in sys.modules), file=sys.stderr)
+"""
+
+
+def imported_by(*args, env=None):
+    """The ``HEAVY`` modules ``run-scenario *args`` loaded (in a fresh interpreter, ``env`` its environment),
+    and the finished process."""
+    proc = subprocess.run([sys.executable, "-c", IMPORTED, *args], capture_output=True, text=True, timeout=300,
+                          env=env, check=False)
+    return set(proc.stderr.split()), proc

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import imported_by
 
 from dezniro import cli, runner
 from dezniro.tasks import load
@@ -34,26 +35,6 @@ def test_list_names_every_scenario():
     assert proc.returncode == 0
     for name in ("arm-pid", "arm-gain-sweep", "arm-payload", "arm-payload-tuned", "arm-payload-feedforward"):
         assert name in proc.stdout
-
-
-# What a command imports, run as its console script runs it: the modules of ``HEAVY`` it loaded, one per line.
-IMPORTED = """
-import sys
-from dezniro.commands import run_scenario
-sys.argv = ["run-scenario", *sys.argv[1:]]
-try:
-    run_scenario()
-except SystemExit:
-    pass
-heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy.spatial", "scipy.sparse", "scipy.ndimage",
-         "scipy.optimize", "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
-print("\\n".join(m for m in heavy if m in sys.modules), file=sys.stderr)
-"""
-
-
-def imported_by(*args):
-    proc = subprocess.run([sys.executable, "-c", IMPORTED, *args], capture_output=True, text=True, timeout=300)
-    return set(proc.stderr.split()), proc
 
 
 @pytest.mark.parametrize("args", [("--help",), ("--list",)])

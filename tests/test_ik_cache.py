@@ -4,11 +4,10 @@ unwritable folder only means solving again."""
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import imported_by
 
 from dezniro.errors import UnreachablePose
 from dezniro.kinematics.ik import ArmIk
@@ -77,48 +76,25 @@ def test_another_start_or_pose_is_another_entry(model, tmp_path, monkeypatch):
     assert len(list((tmp_path / "ik").glob("*.npz"))) == 3 and not np.array_equal(a, b)
 
 
-IMPORTED = """
-import sys
-from dezniro.commands import run_scenario
-sys.argv = ["run-scenario", *sys.argv[1:]]
-try:
-    run_scenario()
-except SystemExit:
-    pass
-print("mink" in sys.modules, file=sys.stderr)
-"""
-
-
 def test_a_scenario_run_again_needs_no_mink_and_gives_the_same_run(tmp_path):
     """pick-place twice with one cache: the second run never imports mink, and its metrics are the first's
     to the byte (the trajectory too)."""
     env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
-    loaded = []
-    for name in ("first", "again"):
-        proc = subprocess.run([sys.executable, "-c", IMPORTED, "pick-place", "--no-video", "--out",
-                               str(tmp_path / name)], capture_output=True, text=True, env=env, timeout=300, check=False)
-        loaded.append(proc.stderr.strip().splitlines()[-1])
-    assert loaded == ["True", "False"]
+    loaded = [imported_by("pick-place", "--no-video", "--out", str(tmp_path / name), env=env)[0]
+              for name in ("first", "again")]
+    assert "mink" in loaded[0] and "mink" not in loaded[1]
     strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}
     assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
     a, b = np.load(tmp_path / "first" / "trajectory.npz"), np.load(tmp_path / "again" / "trajectory.npz")
     assert all(a[k].tobytes() == b[k].tobytes() for k in a.files)
 
 
-MAP_IMPORTS = IMPORTED.replace('print("mink" in sys.modules, file=sys.stderr)',
-                               'print("scipy.ndimage" in sys.modules, file=sys.stderr)')
-
-
 def test_a_maps_grids_kept_on_disk_are_the_computed_ones_and_skip_scipy_ndimage(tmp_path):
     """A plan run twice with one cache: the second run never imports scipy.ndimage (the C-space's dilation
     and the distance field are read back), and plans and measures exactly what the first did."""
     env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
-    loaded = []
-    for name in ("first", "again"):
-        proc = subprocess.run([sys.executable, "-c", MAP_IMPORTS, "plan-prm", "--out", str(tmp_path / name)],
-                              capture_output=True, text=True, env=env, timeout=300, check=False)
-        loaded.append(proc.stderr.strip().splitlines()[-1])
-    assert loaded == ["True", "False"]
+    loaded = [imported_by("plan-prm", "--out", str(tmp_path / name), env=env)[0] for name in ("first", "again")]
+    assert "scipy.ndimage" in loaded[0] and "scipy.ndimage" not in loaded[1]
     strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}
     assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
     assert (tmp_path / "first" / "path.csv").read_bytes() == (tmp_path / "again" / "path.csv").read_bytes()

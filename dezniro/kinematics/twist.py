@@ -78,11 +78,17 @@ def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
     return np.array([(dx - px) / dt_s, (dy - py) / dt_s, (dz - pz) / dt_s, rx / dt_s, ry / dt_s, rz / dt_s])
 
 
-def _dposv() -> Any:
-    """LAPACK's dposv through SciPy, imported by the first solve (0.25 s: a run that never solves skips it)."""
-    from scipy.linalg.lapack import dposv
+_LAPACK: list[Any] = []  # scipy's dposv, once the first solve has imported it
 
-    return dposv
+
+def _dposv() -> Any:
+    """LAPACK's dposv through SciPy, imported by the first solve (0.25 s: a run that never solves skips it);
+    later solves reuse it without the import machinery."""
+    if not _LAPACK:
+        from scipy.linalg.lapack import dposv
+
+        _LAPACK.append(dposv)
+    return _LAPACK[0]
 
 
 def dpinv(j: Vec, eps: float) -> Vec:
