@@ -218,8 +218,8 @@ try:
     run_scenario()
 except SystemExit:
     pass
-heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy.spatial", "scipy.sparse", "scipy.ndimage",
-         "scipy.optimize", "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
+heavy = ("mujoco", "mink", "qpsolvers", "matplotlib", "scipy", "scipy.linalg", "scipy.spatial", "scipy.sparse",
+         "scipy.ndimage", "scipy.optimize", "scipy.stats", "ray", "dm_control", "gymnasium", "imageio")
 print("\\n".join(m for m in heavy if m in sys.modules), file=sys.stderr)
 """
 

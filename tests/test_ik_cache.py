@@ -1,5 +1,6 @@
-"""The IK's and the step sequences' answers kept on disk (dezniro.cache): a run again reads the very bytes mink gave,
-without importing mink; a pose out of reach is remembered with its message; an unreadable entry or an
+"""Answers kept on disk (dezniro.cache): the IK's and the step sequences' (a run again reads the very bytes
+mink gave, without importing mink), a map's grids, a roadmap's edges and the reference path (a plan or drive
+run again imports no SciPy); a pose out of reach is remembered with its message; an unreadable entry or an
 unwritable folder only means solving again."""
 
 import json
@@ -89,12 +90,14 @@ def test_a_scenario_run_again_needs_no_mink_and_gives_the_same_run(tmp_path):
     assert all(a[k].tobytes() == b[k].tobytes() for k in a.files)
 
 
-def test_a_maps_grids_kept_on_disk_are_the_computed_ones_and_skip_scipy_ndimage(tmp_path):
-    """A plan run twice with one cache: the second run never imports scipy.ndimage (the C-space's dilation
-    and the distance field are read back), and plans and measures exactly what the first did."""
+def test_a_plan_run_again_reads_its_grids_roadmap_and_reference_and_imports_no_scipy(tmp_path):
+    """A plan run twice with one cache: the second run imports no SciPy at all (the C-space's dilation, the
+    distance field, the checked roadmap's edges and the reference path are read back), and plans and
+    measures exactly what the first did."""
     env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
     loaded = [imported_by("plan-prm", "--out", str(tmp_path / name), env=env)[0] for name in ("first", "again")]
-    assert "scipy.ndimage" in loaded[0] and "scipy.ndimage" not in loaded[1]
+    assert {"scipy.ndimage", "scipy.spatial", "scipy.sparse"} <= loaded[0]
+    assert not any(m.startswith("scipy") for m in loaded[1]), loaded[1]  # the roadmap and reference too
     strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}
     assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
     assert (tmp_path / "first" / "path.csv").read_bytes() == (tmp_path / "again" / "path.csv").read_bytes()
@@ -118,3 +121,69 @@ def test_a_kept_cspace_and_distance_field_equal_the_fresh_ones(tmp_path, monkeyp
     square = dilate(grid, "square", 1.0)  # another footprint: another entry, another C-space
     assert square.occupied.tobytes() != fresh_c.occupied.tobytes()
     assert len(list((tmp_path / "grids").glob("*.npz"))) == 3
+
+
+def test_a_drive_run_again_imports_no_scipy_and_drives_the_same(tmp_path):
+    """drive-prm (lazy PRM: scipy's KD-tree and Dijkstra on a first run) twice with one cache: the second run
+    imports no SciPy, and its metrics and trajectory are the first's to the byte."""
+    env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
+    loaded = [imported_by("drive-prm", "--no-video", "--out", str(tmp_path / name), env=env)[0]
+              for name in ("first", "again")]
+    assert {"scipy.spatial", "scipy.sparse"} <= loaded[0]
+    assert not any(m.startswith("scipy") for m in loaded[1]), loaded[1]
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if not k.endswith("_wall_s")}
+    assert strip(tmp_path / "first" / "metrics.json") == strip(tmp_path / "again" / "metrics.json")
+    a, b = np.load(tmp_path / "first" / "trajectory.npz"), np.load(tmp_path / "again" / "trajectory.npz")
+    assert all(a[k].tobytes() == b[k].tobytes() for k in a.files)
+
+
+def test_kept_roadmaps_and_reference_paths_equal_the_computed_ones(tmp_path, monkeypatch):
+    """build_roadmap, lazy_query and reference_path read back from disk give the computed answers to the
+    bit; another checker (another robot) or another query is another entry."""
+    from dezniro.paths import ASSETS_DIR
+    from dezniro.plan import prm
+    from dezniro.plan.clearance import DiscChecker
+    from dezniro.plan.grid import dilate, load_map
+    from dezniro.plan.reference import reference_path
+
+    grid = load_map(ASSETS_DIR / "maps" / "denir_map.png", 0.0625, (-10.1, -10.1))
+    cspace, disc = dilate(grid, "disc", 1.0), DiscChecker(grid, 0.55)
+    nodes = prm.sample_uniform(cspace, 300, np.random.default_rng(2)).accepted
+    start, goal = np.array([0.0, -6.0]), np.array([8.0, 8.0])
+
+    def answers():
+        rm = prm.build_roadmap(disc, nodes, 1.0, 5.0, 0.0625)
+        lazy = prm.lazy_query(disc, nodes, start, goal, 1.0, 5.0, 0.0625)
+        ref = reference_path(cspace, disc, start, goal, 0.0625)
+        return (rm.edges, rm.lengths, lazy.path, lazy.edges, lazy.status, np.array([lazy.cost_m, lazy.searches]),
+                ref)
+
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", "off")
+    fresh = answers()
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    answers()  # computed and kept
+    assert len(list((tmp_path / "roadmap").glob("*.npz"))) == 2 and len(list((tmp_path / "reference").glob("*.npz"))) == 1
+    kept = answers()  # read back
+    for a, b in zip(fresh, kept):
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    assert len(fresh[0]) and len(fresh[2]) and len(fresh[6])
+    prm.build_roadmap(DiscChecker(grid, 0.6), nodes, 1.0, 5.0, 0.0625)  # another robot
+    reference_path(cspace, disc, start, np.array([-6.0, 8.0]), 0.0625)  # another goal
+    assert len(list((tmp_path / "roadmap").glob("*.npz"))) == 3 and len(list((tmp_path / "reference").glob("*.npz"))) == 2
+
+
+def test_the_velocity_law_solves_with_scipys_own_lapack_without_importing_scipy(tmp_path):
+    """The damped pseudoinverse's dposv is scipy.linalg.lapack.dposv itself (the same function object, so the
+    same bits), loaded without SciPy's package: a velocity run again (its IK read back) imports no ``scipy``."""
+    env = {**os.environ, "DEZNIRO_CACHE_DIR": str(tmp_path / "cache")}
+    for name in ("first", "again"):
+        loaded, proc = imported_by("velocity-circle", "--no-video", "--out", str(tmp_path / name), env=env)
+        assert proc.returncode == 0, proc.stderr
+    assert not any(m.startswith("scipy") for m in loaded), loaded
+    check = ("import sys; from dezniro.kinematics import twist; import numpy as np; "
+             "twist.dpinv(np.eye(6, 7), 1e-3); loaded = 'scipy' in sys.modules; "
+             "from scipy.linalg.lapack import dposv; print(loaded, twist._dposv() is dposv)")
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split() == ["False", "True"], out

@@ -157,7 +157,7 @@ def test_one_roadmap_answers_many_goals_as_single_queries_would(tmp_path):
         assert cost == pytest.approx(single.cost_m, rel=1e-12), goal
         assert np.linalg.norm(np.diff(path, axis=0), axis=1).sum() == pytest.approx(cost, rel=1e-9)
         assert path[0].tolist() == list(start) and path[-1].tolist() == list(goal)
-        theirs = scipy_dijkstra(single.graph, directed=False, indices=len(single.nodes) - 2)[len(single.nodes) - 1]
+        theirs = scipy_dijkstra(single.graph.scipy(), directed=False, indices=len(single.nodes) - 2)[len(single.nodes) - 1]
         assert cost == pytest.approx(theirs, rel=1e-12)
         assert m[f"more_goal_{i}_length_m"] == pytest.approx(cost, rel=1e-12)  # the run's own roadmap, the same
 

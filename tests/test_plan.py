@@ -160,7 +160,7 @@ def test_prm_roadmap_edges_query_and_csgraph(cspace):
     assert np.all((rm.lengths >= 1.0) & (rm.lengths <= 5.0))
     assert cspace.segments_free(rm.nodes[rm.edges[:, 0]], rm.nodes[rm.edges[:, 1]], RES).all()
     q = prm.query(rm, cspace, START, GOAL)
-    ref = csgraph_dijkstra(q.graph, directed=False, indices=len(q.nodes) - 2)[len(q.nodes) - 1]
+    ref = csgraph_dijkstra(q.graph.scipy(), directed=False, indices=len(q.nodes) - 2)[len(q.nodes) - 1]
     assert q.cost_m == pytest.approx(ref)
     assert np.array_equal(q.path[0], START) and np.array_equal(q.path[-1], GOAL)
     assert cspace.segments_free(q.path[:-1], q.path[1:], RES).all()
@@ -483,3 +483,59 @@ def test_a_processes_maps_are_shared_read_only_and_reread_when_the_file_changes(
     os.utime(path, ns=(os.stat(path).st_atime_ns, os.stat(path).st_mtime_ns + 10**9))
     again = cspace_of(sc.params, sc.source)
     assert again[0] is not first[0] and again[0].occupied.sum() == first[0].occupied.sum() + 1
+
+
+def test_nodes_within_reach_are_the_kdtrees_ball():
+    """near.within (the query's join to a roadmap, without scipy) against cKDTree.query_ball_point."""
+    from scipy.spatial import cKDTree
+
+    from dezniro.plan.near import within
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-10.0, 10.0, (3000, 2))
+    tree = cKDTree(pts)
+    for q, r in [((0.0, -6.0), 5.0), ((8.0, 8.0), 0.3), ((-9.9, 9.9), 20.0), ((50.0, 0.0), 1.0)]:
+        ours = within(pts, np.array(q), r)
+        assert ours.tolist() == sorted(tree.query_ball_point(q, r)), (q, r)
+    assert within(np.zeros((0, 2)), np.zeros(2), 1.0).size == 0
+
+
+def test_a_graphs_rows_are_laid_out_as_scipys_csr():
+    """graph.Csr.of: the same indptr, column order and weights as scipy.sparse.csr_matrix from the same edges."""
+    from dezniro.plan.graph import Csr
+
+    rng = np.random.default_rng(4)
+    n = 60
+    flat = rng.choice(n * n, 500, replace=False)
+    rows, cols, w = flat // n, flat % n, rng.random(500)
+    ours, theirs = Csr.of(n, rows, cols, w), scipy.sparse.csr_matrix((w, (rows, cols)), shape=(n, n))
+    assert ours.indptr.tolist() == theirs.indptr.tolist() and ours.indices.tolist() == theirs.indices.tolist()
+    assert ours.weights.tobytes() == theirs.data.tobytes()
+    assert (ours.scipy() != theirs).nnz == 0
+
+
+def test_clearance_along_is_the_minimum_over_every_obstacle_square(lab_map):
+    """paths.clearance_along (edge squares only, pruned by chunk) against brute force over every occupied
+    square of the lab's map: a driven-like track, a random cloud with points inside obstacles, and points
+    outside the map."""
+    from dezniro.plan.paths import clearance_along
+
+    iy, ix = np.nonzero(lab_map.occupied)
+    centres, half = lab_map.cell_centres(ix, iy), lab_map.resolution_m / 2
+    x0, x1, y0, y1 = lab_map.extent_m
+
+    def brute(pts):
+        out = []
+        for p in pts:
+            square = np.linalg.norm(np.maximum(np.abs(centres - p) - half, 0.0), axis=1).min()
+            border = min(p[0] - x0, x1 - p[0], p[1] - y0, y1 - p[1])
+            out.append(min(square, border) - 0.5)
+        return np.array(out)
+
+    s = np.linspace(0.0, 1.0, 700)[:, None]
+    track = START + s * (GOAL - START) + 0.4 * np.sin(25 * s)
+    cloud = np.random.default_rng(5).uniform(-10.5, 10.5, (300, 2))
+    inside = lab_map.cell_centres(ix[::500], iy[::500])
+    for pts in (track, cloud, inside):
+        assert clearance_along(lab_map, pts, 0.5).tobytes() == brute(pts).tobytes()
+    assert lab_map.is_occupied(cloud).any() and (cloud.max() > x1)

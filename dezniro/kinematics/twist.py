@@ -7,7 +7,12 @@ Quaternions are (w, x, y, z), unit, Hamilton product, as MuJoCo's. Angular veloc
 
 from __future__ import annotations
 
+import glob
+import importlib.machinery
+import importlib.util
 import math
+import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -78,17 +83,47 @@ def twist(p: Vec, q: Vec, p_des: Vec, q_des: Vec, dt_s: float) -> Vec:
     return np.array([(dx - px) / dt_s, (dy - py) / dt_s, (dz - pz) / dt_s, rx / dt_s, ry / dt_s, rz / dt_s])
 
 
-_LAPACK: list[Any] = []  # scipy's dposv, once the first solve has imported it
+_LAPACK: list[Any] = []  # LAPACK's dposv, once the first solve has loaded it
 
 
 def _dposv() -> Any:
-    """LAPACK's dposv through SciPy, imported by the first solve (0.25 s: a run that never solves skips it);
-    later solves reuse it without the import machinery."""
-    if not _LAPACK:
-        from scipy.linalg.lapack import dposv
+    """LAPACK's ``dposv``: SciPy's own wrapper (``scipy.linalg.lapack.dposv``, the very same function object),
+    loaded by the first solve from SciPy's compiled ``_flapack`` module alone.
 
-        _LAPACK.append(dposv)
+    Importing ``scipy.linalg.lapack`` costs 0.2 s, nearly all of it SciPy's array-API layer, which a 6x6 solve
+    does not use; the extension module itself loads in 10 ms. It is registered under its own name, so a later
+    ``import scipy.linalg`` reuses it. Where SciPy's layout differs (another build), the plain import does it.
+    """
+    if not _LAPACK:
+        _LAPACK.append(_flapack().dposv)
     return _LAPACK[0]
+
+
+def _flapack() -> Any:
+    """SciPy's ``scipy.linalg._flapack`` extension module, loaded without importing the ``scipy`` package."""
+    name = "scipy.linalg._flapack"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec("scipy")
+    folders = list(spec.submodule_search_locations or []) if spec is not None else []
+    files = [
+        f for d in folders if os.path.isdir(os.path.join(d, "linalg"))
+        for f in glob.glob(os.path.join(d, "linalg", "_flapack.*"))
+        if f.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))
+    ]
+    if len(files) == 1:
+        found = importlib.util.spec_from_file_location(name, files[0])
+        if found is not None and found.loader is not None:
+            module = importlib.util.module_from_spec(found)
+            sys.modules[name] = module
+            try:
+                found.loader.exec_module(module)
+                return module
+            except ImportError:
+                del sys.modules[name]
+    from scipy.linalg import _flapack  # the general way: SciPy's whole start
+
+    return _flapack
 
 
 def dpinv(j: Vec, eps: float) -> Vec:

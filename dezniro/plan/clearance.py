@@ -96,6 +96,7 @@ class DiscChecker:
         self.field = field if field is not None else DistanceField.of(grid)
         self.radius_m = float(radius_m)
         self.min_step_m = float(min_step_m if min_step_m is not None else grid.resolution_m / 16)
+        self._identity = b"disc" + grid_bytes(grid) + repr((self.radius_m, self.min_step_m)).encode()
         self.extent_m = grid.extent_m
         # Point tests on a boolean lattice: a point is free if its nearest lattice point's distance, less the
         # farthest a point can be from its nearest lattice point (half the spacing's diagonal), clears the disc.
@@ -155,6 +156,10 @@ class DiscChecker:
             if self.segment_free(ax, ay, float(targets[k, 0]), float(targets[k, 1])):
                 return k
         return -1
+
+    def identity(self) -> bytes:
+        """The checker's identity (``Checker.identity``): the map's cells and scale, the radius, the step."""
+        return self._identity
 
     def clearance(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """A lower bound of each point's clearance [m]: its distance to the nearest obstacle minus the radius."""

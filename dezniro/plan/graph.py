@@ -8,9 +8,40 @@ from __future__ import annotations
 
 import heapq
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class Csr:
+    """A weighted directed graph of ``n`` nodes in compressed sparse row form: node i's edges are
+    ``indices[indptr[i]:indptr[i + 1]]``, with ``weights`` in the same places, each row's columns ascending:
+    the canonical layout ``scipy.sparse.csr_matrix`` gives the same edges (``scipy()`` hands it one)."""
+
+    indptr: NDArray[np.intp]
+    indices: NDArray[np.intp]
+    weights: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, n: int, rows: NDArray[np.intp], cols: NDArray[np.intp], weights: NDArray[np.float64]) -> Csr:
+        """The graph of the edges rows[k] → cols[k] of ``weights[k]`` (no edge given twice)."""
+        order = np.lexsort((cols, rows))
+        indptr = np.zeros(n + 1, dtype=np.intp)
+        np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+        return cls(indptr, np.asarray(cols, dtype=np.intp)[order], np.asarray(weights, dtype=float)[order])
+
+    @property
+    def n(self) -> int:
+        return len(self.indptr) - 1
+
+    def scipy(self) -> Any:
+        """The same graph as a ``scipy.sparse.csr_matrix`` (for scipy's own searches: the tests' oracle)."""
+        import scipy.sparse
+
+        return scipy.sparse.csr_matrix((self.weights, self.indices, self.indptr), shape=(self.n, self.n))
 
 
 def dijkstra(

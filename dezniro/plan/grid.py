@@ -47,6 +47,11 @@ class Checker(Protocol):
         question)."""
         ...
 
+    def identity(self) -> bytes:
+        """What every answer of this checker depends on (its map, its robot): two checkers of equal identity
+        answer alike, so an answer computed with one can be kept on disk under it (``dezniro.cache``)."""
+        ...
+
 
 @dataclass(frozen=True)
 class OccupancyMap:
@@ -89,6 +94,10 @@ class OccupancyMap:
         out = np.ones(ix.shape, dtype=bool)
         out[inside] = self.occupied[iy[inside], ix[inside]]
         return out
+
+    def identity(self) -> bytes:
+        """The checker's identity (``Checker.identity``): the grid's cells and scale."""
+        return b"pixels" + grid_bytes(self)
 
     def occupied_at(self, x_m: float, y_m: float) -> bool:
         """``is_occupied`` of one point, on floats: the same cell by the same arithmetic."""

@@ -30,23 +30,54 @@ def clearance_along(original: OccupancyMap, points: NDArray[np.float64], robot_r
     """Gap [m] between the robot's edge and the nearest obstacle cell of the original map at each point, or
     the map's edge if nearer (the outside of the map counts as occupied, as everywhere in planning).
 
-    Exact point-to-square distances to the nine nearest obstacle cells, minus the robot radius; negative
-    means the robot would overlap an obstacle (or leave the map) by that much.
+    Exact point-to-square distances, minus the robot radius; negative means the robot would overlap an
+    obstacle (or leave the map) by that much. The nearest obstacle square of a point in the map is one with
+    a free neighbour (of its 8) on the point's side, so only those edge squares are measured, and only the
+    ones that can be nearest (``_nearest_square_m``); a point inside an obstacle square is at 0.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     x0, x1, y0, y1 = original.extent_m
     border = np.minimum(np.minimum(pts[:, 0] - x0, x1 - pts[:, 0]), np.minimum(pts[:, 1] - y0, y1 - pts[:, 1]))
-    iy, ix = np.nonzero(original.occupied)
-    centres = original.cell_centres(ix, iy)
-    if not len(centres):  # a map without obstacles: only its edge
+    occ = original.occupied
+    framed = np.ones((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)  # off the map: no free neighbour
+    framed[1:-1, 1:-1] = occ
+    ny, nx = occ.shape
+    surrounded = np.ones_like(occ)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            surrounded &= framed[dy : dy + ny, dx : dx + nx]
+    iy, ix = np.nonzero(occ & ~surrounded)
+    if not len(ix):  # a map without obstacles: only its edge
         return np.asarray(border - robot_radius_m)
-    from scipy.spatial import cKDTree  # imported by the runs that measure a path's clearance
-
-    _, nearest = cKDTree(centres).query(pts, k=min(9, len(centres)))
-    nearest = nearest.reshape(len(pts), -1)
-    gap = np.abs(centres[nearest] - pts[:, None, :]) - original.resolution_m / 2
-    obstacle = np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1)
+    obstacle = _nearest_square_m(original.cell_centres(ix, iy), original.resolution_m / 2, pts)
+    obstacle[original.is_occupied(pts)] = 0.0
     return np.asarray(np.minimum(obstacle, border) - robot_radius_m)
+
+
+CHUNK = 64  # points measured together against the squares that can be nearest to any of them
+
+
+def _nearest_square_m(centres: NDArray[np.float64], half_m: float, pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each point's distance [m] to the nearest of the squares of half side ``half_m`` at ``centres``.
+
+    In chunks of ``CHUNK`` points: the distances d0 of every square from the chunk's first point p0 bound the
+    rest (a point p within R of p0 has its nearest square within min d0 + R, and that square lies within
+    min d0 + 2R of p0), so each point is measured only against the squares within that bound of p0: along a
+    path (consecutive points close) a handful, exactly the same minimum as measuring all of them."""
+    out = np.empty(len(pts))
+    for start in range(0, len(pts), CHUNK):
+        chunk = pts[start : start + CHUNK]
+        d0 = _square_distance(centres, half_m, chunk[0])
+        reach = float(np.hypot(chunk[:, 0] - chunk[0, 0], chunk[:, 1] - chunk[0, 1]).max())
+        near = centres[d0 <= d0.min() + 2 * reach + 4 * half_m * 1e-9]  # a nanometre's slack for rounding
+        gap = np.abs(near[None, :, :] - chunk[:, None, :]) - half_m
+        out[start : start + len(chunk)] = np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1)
+    return out
+
+
+def _square_distance(centres: NDArray[np.float64], half_m: float, p: NDArray[np.float64]) -> NDArray[np.float64]:
+    gap = np.abs(centres - p[None, :]) - half_m
+    return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=1))
 
 
 def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_radius_m: float) -> float:

@@ -16,17 +16,31 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
-from dezniro.plan.graph import dijkstra, path_to, shortest_tree
+from dezniro import cache
+from dezniro.plan.graph import Csr, dijkstra, path_to, shortest_tree
 from dezniro.plan.grid import Checker
+from dezniro.plan.near import within
 
 Sampling = Literal["uniform", "gaussian", "obstacle"]
+
+_HERE = Path(__file__).parent
+# A roadmap's edges (checked or lazy) are a pure function of the checker, the nodes and the distances: kept
+# on disk, so a plan or drive run again reads them back, the very edges, without the KD-tree and the checks
+# (nor SciPy's spatial and sparse modules, 0.3 s to import).
+ROADMAPS = cache.DiskCache("roadmap", cache.salt(
+    [Path(__file__), _HERE / "graph.py", _HERE / "near.py", _HERE / "grid.py", _HERE / "clearance.py"],
+    ("numpy", "scipy")))
+
+
+def _roadmap_key(kind: bytes, cspace: Checker, nodes: NDArray[np.float64], *numbers: float) -> str | None:
+    return ROADMAPS.key(kind, cspace.identity(), np.ascontiguousarray(nodes, dtype=float).tobytes(),
+                        np.array(numbers, dtype=float).tobytes())
 
 
 @dataclass(frozen=True)
@@ -119,6 +133,8 @@ def candidate_pairs(points: NDArray[np.float64], min_dist_m: float, max_dist_m: 
     """Index pairs (i < j) of points between min and max distance apart, from a KD-tree."""
     if len(points) < 2:
         return np.zeros((0, 2), dtype=np.intp)
+    from scipy.spatial import cKDTree  # 0.14 s to import: the runs that build a roadmap
+
     pairs = cKDTree(points).query_pairs(max_dist_m, output_type="ndarray").astype(np.intp)
     x, y = points[:, 0], points[:, 1]
     d = np.hypot(x[pairs[:, 0]] - x[pairs[:, 1]], y[pairs[:, 0]] - y[pairs[:, 1]])
@@ -128,19 +144,31 @@ def candidate_pairs(points: NDArray[np.float64], min_dist_m: float, max_dist_m: 
 def build_roadmap(
     cspace: Checker, nodes: NDArray[np.float64], min_dist_m: float, max_dist_m: float, resolution_m: float
 ) -> Roadmap:
-    """Connect the nodes: every candidate pair whose segment is free in the C-space becomes an edge."""
-    pairs = candidate_pairs(nodes, min_dist_m, max_dist_m)
-    free = cspace.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], resolution_m)
-    edges = pairs[free]
+    """Connect the nodes: every candidate pair whose segment is free in the C-space becomes an edge (a roadmap
+    built before on the same checker and nodes is read back from disk, ``ROADMAPS``)."""
+    key = _roadmap_key(b"checked", cspace, nodes, min_dist_m, max_dist_m, resolution_m)
+    kept = ROADMAPS.get(key)
+    if isinstance(kept, dict) and kept.get("edges") is not None and kept["edges"].ndim == 2:
+        edges = kept["edges"].astype(np.intp)
+    else:
+        pairs = candidate_pairs(nodes, min_dist_m, max_dist_m)
+        free = cspace.segments_free(nodes[pairs[:, 0]], nodes[pairs[:, 1]], resolution_m)
+        edges = pairs[free]
+        ROADMAPS.put(key, {"edges": _compact(edges, len(nodes))})
     lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
     return Roadmap(nodes, edges, lengths, min_dist_m, max_dist_m, resolution_m)
 
 
-def csr(n: int, edges: NDArray[np.intp], lengths: NDArray[np.float64]) -> scipy.sparse.csr_matrix:
-    """The symmetric weighted adjacency matrix of an undirected edge list."""
+def _compact(edges: NDArray[np.intp], n: int) -> NDArray[np.integer]:
+    """Node indices as 32-bit integers where they fit (half the bytes on disk), else as they are."""
+    return edges.astype(np.int32) if n < 2**31 else edges
+
+
+def csr(n: int, edges: NDArray[np.intp], lengths: NDArray[np.float64]) -> Csr:
+    """The symmetric weighted adjacency matrix of an undirected edge list (each edge both ways)."""
     rows = np.concatenate([edges[:, 0], edges[:, 1]])
     cols = np.concatenate([edges[:, 1], edges[:, 0]])
-    return scipy.sparse.csr_matrix((np.concatenate([lengths, lengths]), (rows, cols)), shape=(n, n))
+    return Csr.of(n, rows, cols, np.concatenate([lengths, lengths]))
 
 
 @dataclass(frozen=True)
@@ -149,7 +177,7 @@ class Query:
 
     path: NDArray[np.float64]
     cost_m: float
-    graph: scipy.sparse.csr_matrix
+    graph: Csr
     nodes: NDArray[np.float64]
 
 
@@ -162,9 +190,8 @@ def query(roadmap: Roadmap, cspace: Checker, start: NDArray[np.float64], goal: N
     nodes = np.vstack([roadmap.nodes, start, goal])
     s, g = len(nodes) - 2, len(nodes) - 1
     extra = [np.zeros((0, 2), dtype=np.intp)]
-    tree = cKDTree(roadmap.nodes) if len(roadmap.nodes) else None
     for q, idx in ((start, s), (goal, g)):
-        near = np.array(tree.query_ball_point(q, roadmap.max_dist_m), dtype=np.intp) if tree else np.zeros(0, np.intp)
+        near = within(roadmap.nodes, q, roadmap.max_dist_m)
         if len(near):
             ok = cspace.segments_free(np.repeat(q[None], len(near), axis=0), roadmap.nodes[near], roadmap.resolution_m)
             extra.append(np.column_stack([np.full(ok.sum(), idx), near[ok]]))
@@ -175,14 +202,15 @@ def query(roadmap: Roadmap, cspace: Checker, start: NDArray[np.float64], goal: N
     edges = np.vstack([roadmap.edges, *extra])
     lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
     graph = csr(len(nodes), edges, lengths)
-    cost, order = dijkstra(graph.indptr, graph.indices, graph.data, s, g)
+    cost, order = dijkstra(graph.indptr, graph.indices, graph.weights, s, g)
     path = nodes[order] if order else np.zeros((0, 2))
     return Query(path=path, cost_m=cost, graph=graph, nodes=nodes)
 
 
 class StartTree:
     """The roadmap searched once from a start (the one-to-many Dijkstra), then asked for any goal: a goal
-    costs a KD-tree lookup, the visibility checks of its nearby nodes and a minimum, never another search.
+    costs a pass over the nodes for those within reach, their visibility checks and a minimum, never another
+    search.
 
     Each answer is the single query's (``query``): a path ends at its goal, so a goal is never a transit
     node, and the cheapest path to it is the cheapest node-plus-last-edge over the nodes it sees (or the
@@ -193,7 +221,6 @@ class StartTree:
         nodes = np.vstack([roadmap.nodes, self.start])
         s = len(nodes) - 1
         extra = [np.zeros((0, 2), dtype=np.intp)]
-        self.tree = cKDTree(roadmap.nodes) if len(roadmap.nodes) else None
         near = self._near(self.start)
         if len(near):
             ok = cspace.segments_free(np.repeat(self.start[None], len(near), axis=0), roadmap.nodes[near],
@@ -202,12 +229,10 @@ class StartTree:
         edges = np.vstack([roadmap.edges, *extra])
         graph = csr(len(nodes), edges, np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1))
         self.nodes, self.source = nodes, s
-        self.cost, self.prev = shortest_tree(graph.indptr, graph.indices, graph.data, s)
+        self.cost, self.prev = shortest_tree(graph.indptr, graph.indices, graph.weights, s)
 
     def _near(self, q: NDArray[np.float64]) -> NDArray[np.intp]:
-        if self.tree is None:
-            return np.zeros(0, np.intp)
-        return np.array(self.tree.query_ball_point(q, self.roadmap.max_dist_m), dtype=np.intp)
+        return within(self.roadmap.nodes, q, self.roadmap.max_dist_m)
 
     def path(self, goal: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
         """The shortest path [m] from the start to ``goal`` through the roadmap, and its cost (inf: none)."""
@@ -286,14 +311,32 @@ def lazy_query(
 ) -> LazyQuery:
     """Lazy PRM over ``nodes``: candidate edges as ``build_roadmap`` draws them, plus start and goal joined to
     every node within ``max_dist_m`` (and to each other), checked only when a shortest path uses them.
-    Dijkstra is scipy's here (the lab's own runs in the checked roadmap's ``query``)."""
+    Dijkstra is scipy's here (the lab's own runs in the checked roadmap's ``query``). A query answered before
+    on the same checker, nodes and distances is read back from disk (``ROADMAPS``)."""
+    key = _roadmap_key(b"lazy", cspace, nodes, *start, *goal, min_dist_m, max_dist_m, resolution_m)
+    kept = ROADMAPS.get(key)
+    all_nodes = np.vstack([nodes, start, goal])
+    if isinstance(kept, dict) and {"path", "cost", "edges", "status", "searches"} <= set(kept):
+        return LazyQuery(path=kept["path"], cost_m=float(kept["cost"][0]), nodes=all_nodes,
+                         edges=kept["edges"].astype(np.intp), status=kept["status"],
+                         searches=int(kept["searches"][0]))
+    answer = _lazy_query(cspace, nodes, start, goal, min_dist_m, max_dist_m, resolution_m)
+    ROADMAPS.put(key, {"path": answer.path, "cost": np.array([answer.cost_m]),
+                       "edges": _compact(answer.edges, len(all_nodes)), "status": answer.status,
+                       "searches": np.array([answer.searches])})
+    return answer
+
+
+def _lazy_query(
+    cspace: Checker, nodes: NDArray[np.float64], start: NDArray[np.float64], goal: NDArray[np.float64],
+    min_dist_m: float, max_dist_m: float, resolution_m: float,
+) -> LazyQuery:
     all_nodes = np.vstack([nodes, start, goal])
     s, g = len(all_nodes) - 2, len(all_nodes) - 1
     parts = [candidate_pairs(nodes, min_dist_m, max_dist_m)]
     if len(nodes):
-        tree = cKDTree(nodes)
         for q, idx in ((start, s), (goal, g)):
-            near = np.array(tree.query_ball_point(q, max_dist_m), dtype=np.intp)
+            near = within(nodes, q, max_dist_m)
             parts.append(np.column_stack([near, np.full(len(near), idx)]).astype(np.intp))
     if np.linalg.norm(goal - start) <= max_dist_m:
         parts.append(np.array([[s, g]], dtype=np.intp))
@@ -314,6 +357,8 @@ def lazy_query(
     edges, lengths = edges[order], lengths[order]
     rows, cols = edges[:, 0], edges[:, 1]
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    import scipy.sparse  # with csgraph below: lazy PRM's Dijkstra is scipy's
+
     graph = scipy.sparse.csr_matrix((lengths, cols, indptr), shape=(n, n))
     status = np.zeros(len(graph.data), dtype=np.int8)
 

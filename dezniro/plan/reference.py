@@ -9,12 +9,20 @@ of that, so the result is an upper bound on the optimum, typically within a few 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
-import scipy.sparse
 from numpy.typing import NDArray
 
-from dezniro.plan.grid import Checker, OccupancyMap
+from dezniro import cache
+from dezniro.plan.grid import Checker, OccupancyMap, grid_bytes
 from dezniro.plan.paths import path_length, shortcut
+
+_HERE = Path(__file__).parent
+# The reference is a pure function of the grid, the checker, the query and the resolution: kept on disk, so
+# a plan run again needs neither the search nor SciPy's sparse graphs (0.2 s to import) to measure its ratio.
+REFERENCES = cache.DiskCache("reference", cache.salt(
+    [Path(__file__), _HERE / "grid.py", _HERE / "clearance.py", _HERE / "paths.py"], ("numpy", "scipy")))
 
 _MOVES = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]  # half of the 16; edges are undirected
 
@@ -24,7 +32,22 @@ def reference_path(
     resolution_m: float,
 ) -> NDArray[np.float64]:
     """A near-optimal collision-free path (start and goal included) over ``grid``'s cells, every point and
-    segment checked with ``checker`` (the grid itself for the lab's pixel check), or an empty array."""
+    segment checked with ``checker`` (the grid itself for the lab's pixel check), or an empty array; one
+    computed before on the same inputs is read back from disk (``REFERENCES``), the very numbers."""
+    query = np.array([start, goal], dtype=float).tobytes() + np.float64(resolution_m).tobytes()
+    key = REFERENCES.key(grid_bytes(grid), checker.identity(), query)
+    kept = REFERENCES.get(key)
+    if isinstance(kept, dict) and "path" in kept and kept["path"].ndim == 2:
+        return np.asarray(kept["path"], dtype=float)
+    path = _search(grid, checker, start, goal, resolution_m)
+    REFERENCES.put(key, {"path": path})
+    return path
+
+
+def _search(
+    grid: OccupancyMap, checker: Checker, start: NDArray[np.float64], goal: NDArray[np.float64],
+    resolution_m: float,
+) -> NDArray[np.float64]:
     ny, nx = grid.shape
     all_iy, all_ix = np.mgrid[0:ny, 0:nx]
     free = ~checker.is_occupied(grid.cell_centres(all_ix, all_iy))
@@ -52,6 +75,8 @@ def reference_path(
         cols.append(b)
     r, c = np.concatenate(rows), np.concatenate(cols)
     w = np.linalg.norm(centres[r] - centres[c], axis=1)
+    import scipy.sparse  # with csgraph below, 0.2 s to import: the runs that search
+
     graph = scipy.sparse.csr_matrix((w, (r, c)), shape=(len(centres), len(centres)))
     (sx, gx), (sy, gy) = grid.to_cell(np.array([start, goal])).__iter__()
     s, g = index[sy, sx], index[gy, gx]
