@@ -136,6 +136,46 @@ def test_coverage_of_a_known_patch():
     assert grid.max() == 1 and np.count_nonzero(grid) == 70
 
 
+def test_convex_hull_is_scipys():
+    """convex_hull (the wipe patch's, without SciPy) against scipy.spatial.ConvexHull: the same vertices,
+    anticlockwise, on random sets of 3 to 8 points (duplicates among them); a line or a pair is degenerate."""
+    from scipy.spatial import ConvexHull
+
+    from dezniro.tasks.torque import convex_hull
+
+    rng = np.random.default_rng(6)
+    for n in [3, 4, 5, 6, 7, 8] * 40:
+        pts = rng.uniform(0.0, 0.1, (n, 2))
+        if n > 3:
+            pts[-1] = pts[0]  # a duplicate, as MuJoCo's contacts may give
+        ours, theirs = convex_hull(pts), pts[ConvexHull(pts).vertices]
+        assert sorted(map(tuple, ours.tolist())) == sorted(map(tuple, theirs.tolist()))
+        e = np.roll(ours, -1, axis=0) - ours
+        assert np.all(e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0] > 0)
+    assert len(convex_hull(np.array([[0.0, 0.0], [0.1, 0.1], [0.2, 0.2]]))) < 3
+    assert len(convex_hull(np.array([[0.0, 0.0], [0.1, 0.1]]))) == 2
+
+
+def test_coverage_of_patches_that_are_not_quadrilaterals_is_scipys_hull():
+    """Ticks of 3, 5, 6 and 8 contact points: each cell counted exactly when its centre is inside (or on)
+    scipy's hull of the tick's points (its half-plane equations)."""
+    from scipy.spatial import ConvexHull
+
+    w = WipeConfig(region_m=(0.0, 0.2, 0.0, 0.2), cell_m=0.01)
+    rng = np.random.default_rng(7)
+    groups = [rng.uniform(0.02, 0.18, (n, 2)) for n in (3, 5, 6, 8, 3, 5)]
+    arrays = {"contact_tick/sponge_table": np.concatenate([[k] * len(g) for k, g in enumerate(groups)]),
+              "contact_pos/sponge_table": np.column_stack([np.concatenate(groups), np.zeros(sum(map(len, groups)))])}
+    grid, _ = coverage_grid(w, arrays, np.ones(len(groups), dtype=bool))
+    c = (np.arange(20) + 0.5) * 0.01
+    centres = np.stack(np.meshgrid(c, c, indexing="ij"), axis=-1).reshape(-1, 2)
+    expected = np.zeros(400, dtype=np.int64)
+    for g in groups:
+        eq = ConvexHull(g).equations
+        expected += np.all(centres @ eq[:, :2].T + eq[:, 2] <= 0.0, axis=1)
+    assert grid.ravel().tolist() == expected.tolist() and expected.max() >= 2
+
+
 def test_verdicts_from_metrics():
     from dezniro.tasks.torque_sweep import ThrowRowMetrics
 

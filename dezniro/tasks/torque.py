@@ -512,9 +512,7 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
     contacts outline); a cell is under it when its centre is inside. With fewer than three points (an edge
     or corner down), the cells holding the points count. Ticks with four points in convex position (the
     sponge flat on the table: nearly all of them) are tested all at once with half-planes; the others one by
-    one against the half-planes of scipy's convex hull."""
-    from scipy.spatial import ConvexHull, QhullError
-
+    one against the half-planes of their convex hull (``convex_hull``)."""
     x0, x1, y0, y1 = w.region_m
     nx, ny = max(1, round((x1 - x0) / w.cell_m)), max(1, round((y1 - y0) / w.cell_m))
     cx = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
@@ -545,13 +543,13 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
     for start, n in zip(first[~quad], size[~quad]):
         group = points[start:start + n]
         inside = np.zeros(len(centres), dtype=bool)
-        try:
-            hull = ConvexHull(group) if len(group) >= 3 else None
-        except QhullError:  # collinear points: an edge down
-            hull = None
-        if hull is not None:
-            inside = np.all(centres @ hull.equations[:, :2].T + hull.equations[:, 2] <= 0.0, axis=1)  # half-planes
-        else:
+        hull = convex_hull(group)
+        if len(hull) >= 3:  # half-planes: left of (or on) every edge of the anticlockwise hull
+            e = np.roll(hull, -1, axis=0) - hull
+            side = (e[:, None, 0] * (centres[None, :, 1] - hull[:, None, 1])
+                    - e[:, None, 1] * (centres[None, :, 0] - hull[:, None, 0]))
+            inside = np.all(side >= 0.0, axis=0)
+        else:  # fewer than three points, or all on one line: an edge or a corner down
             ix = np.floor((group[:, 0] - x0) / (x1 - x0) * nx).astype(int)
             iy = np.floor((group[:, 1] - y0) / (y1 - y0) * ny).astype(int)
             ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
@@ -559,6 +557,29 @@ def coverage_grid(w: WipeConfig, arrays: Arrays, during: NDArray[np.bool_]) -> t
         counts += inside
     grid = counts.reshape(nx, ny)
     return grid, float(np.mean(grid > 0))
+
+
+def convex_hull(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The vertices of the convex hull of 2-D points, anticlockwise, without points on its edges (Andrew's
+    monotone chain); fewer than three vertices when the points are fewer or all on one line. A wipe tick's
+    contact patch has at most eight points: this needs no SciPy import (its ``ConvexHull`` answers the same,
+    and the tests check it against it)."""
+    pts = sorted(set(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist())))
+    if len(pts) < 3:
+        return np.array(pts, dtype=float).reshape(-1, 2)
+
+    def chain(ordered: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for p in ordered:  # keep only left turns
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0.0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = chain(pts), chain(pts[::-1])
+    hull = lower[:-1] + upper[:-1]
+    return np.array(hull if len(hull) >= 3 else hull[:2], dtype=float).reshape(-1, 2)
 
 
 def _wipe_metrics(p: TorqueParams, arrays: Arrays, after: NDArray[np.bool_]) -> WipeMetrics:
