@@ -205,7 +205,7 @@ def bench_floors(prefix: str = "") -> dict[str, Any]:
             env = {**os.environ, "DEZNIRO_CACHE_DIR": str(root / f"cache-{name}")}
             command = [*RUN_SCENARIO, name, "--no-video", "--out", str(folder), "--force"]
             first = _timed(command, repeats=1, env=env)
-            whole = _timed(command, env=env)
+            whole = _timed(command, repeats=3, env=env)  # best of 3: the machine is shared
             if not (folder / "scene.mjb").is_file():
                 runs[name] = {"whole_s": whole, "skipped": 1.0}
                 continue
