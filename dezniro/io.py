@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
+import zipfile
+import zlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -54,9 +57,28 @@ def write_json_atomic(path: Path, obj: Mapping[str, Any]) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
 
 
+# An array is stored as it is, not deflated, when a sample of it deflates by less than this share: most of a
+# state's velocities and solver warm starts are float64 noise that deflate to 0.9 of their size at ~40 ms a
+# megabyte, while controls, contact counts and resting bodies deflate to a third or less.
+STORE_ABOVE = 0.85
+PROBE_BYTES = 1 << 16  # the sample: this many bytes from the middle of the array
+
+
 def write_npz_atomic(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write a compressed .npz atomically."""
+    """Write an .npz atomically (``numpy.load`` reads it as any other): each array deflated, like
+    ``numpy.savez_compressed``, unless a sample from its middle deflates by less than 15 %, when it is stored
+    (``STORE_ABOVE``): the same file to within a few per cent of the bytes, in about half the time."""
     def write(f: IO[bytes]) -> None:
-        np.savez_compressed(f, allow_pickle=True, **dict(arrays))
+        with zipfile.ZipFile(f, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+            for name, array in arrays.items():
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, np.asanyarray(array), allow_pickle=True)
+                data = buf.getbuffer()
+                mid = max(0, len(data) // 2 - PROBE_BYTES // 2)
+                probe = bytes(data[mid : mid + PROBE_BYTES])
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                deflates = len(zlib.compress(probe, 1)) < STORE_ABOVE * len(probe)
+                info.compress_type = zipfile.ZIP_DEFLATED if deflates else zipfile.ZIP_STORED
+                archive.writestr(info, data, compresslevel=1)  # level 1: as small, on float data, and faster
 
     _atomic(path, write)

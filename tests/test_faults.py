@@ -409,3 +409,33 @@ def test_ctrl_c_during_start_up_is_one_line_for_every_command(tmp_path, command,
     err = "".join(said) + "".join(line + "\n" for line in rest.splitlines() if not line.startswith("import time:"))
     assert proc.returncode == 130, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_trajectory_file_reads_back_every_array_and_stores_only_what_deflate_cannot_shrink(tmp_path):
+    """write_npz_atomic: numpy.load gives back every array (names, dtypes, shapes, bytes, an object array too);
+    noise is stored as it is, a repetitive array deflated, so the file is never much larger than its arrays'
+    bytes and the repetitive one costs a small fraction of its own; a failed write leaves no file."""
+    import zipfile
+
+    from dezniro.io import write_npz_atomic
+
+    rng = np.random.default_rng(8)
+    arrays = {"noise": rng.normal(size=(4000, 24)), "steps": np.repeat(np.arange(40.0), 2000).reshape(-1, 20),
+              "contacts/a_b": np.zeros(4000, dtype=np.int32), "names": np.array(["a", None], dtype=object),
+              "empty": np.zeros((0, 3))}
+    path = tmp_path / "trajectory.npz"
+    write_npz_atomic(path, arrays)
+    with np.load(path, allow_pickle=True) as back:
+        assert sorted(back.files) == sorted(arrays)
+        for k, a in arrays.items():
+            assert back[k].dtype == a.dtype and back[k].shape == a.shape
+            assert back[k].tolist() == a.tolist()
+    entries = {i.filename: i for i in zipfile.ZipFile(path).infolist()}
+    assert entries["noise.npy"].compress_type == zipfile.ZIP_STORED
+    assert entries["steps.npy"].compress_size < 0.05 * arrays["steps"].nbytes
+    assert path.stat().st_size < 1.01 * sum(a.nbytes for a in arrays.values()) + 4096
+    unpicklable = np.empty(1, dtype=object)
+    unpicklable[0] = lambda: None  # fails halfway through the archive, after "x" is written
+    with pytest.raises(Exception, match="pickle"):
+        write_npz_atomic(tmp_path / "bad.npz", {"x": np.zeros(3), "y": unpicklable})
+    assert not list(tmp_path.glob("bad.npz*")) and not list(tmp_path.glob(".bad.npz*"))
