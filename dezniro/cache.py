@@ -7,6 +7,10 @@ importing mink and SciPy's rotations to do it).
 ``off``: nothing is kept). An entry is an ``.npz`` of arrays, or a ``.txt`` with the message of an answer that
 was an error (a pose out of reach). Writes are atomic; a folder that cannot be written, or an entry that
 cannot be read, only means computing again.
+
+The folder is kept under ``DEZNIRO_CACHE_MB`` megabytes (default 512): after an answer is kept, if the whole
+folder holds more, the least recently used entries (an entry read is marked used) are removed until it holds
+at most 80 % of it. Entries of code that has changed since are never read again: they go first.
 """
 
 from __future__ import annotations
@@ -34,6 +38,44 @@ def root() -> Path | None:
     if where is not None:
         return None if where.strip().lower() in ("", "off") else Path(where)
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dezniro"
+
+
+DEFAULT_MB = 512.0
+
+
+def limit_bytes() -> int:
+    """The most the cache's folder holds [bytes] (``DEZNIRO_CACHE_MB``; a value that is not a number >= 0:
+    the default)."""
+    try:
+        mb = float(os.environ.get("DEZNIRO_CACHE_MB", DEFAULT_MB))
+    except ValueError:
+        mb = DEFAULT_MB
+    return int((mb if mb >= 0 else DEFAULT_MB) * 1e6)
+
+
+def prune(base: Path, limit: int) -> None:
+    """Remove the least recently used entries of every kind under ``base`` while it holds more than ``limit``
+    bytes, down to 80 % of it (an entry another run is reading at that moment is read to its end, or missed
+    and computed again)."""
+    entries = []
+    for kind in base.iterdir():
+        if not kind.is_dir():
+            continue
+        for entry in kind.iterdir():
+            if entry.suffix in (".npz", ".txt"):
+                try:
+                    st = entry.stat()
+                except OSError:
+                    continue
+                entries.append((st.st_mtime_ns, st.st_size, entry))
+    total = sum(size for _, size, _ in entries)
+    if total <= limit:
+        return
+    for _, size, entry in sorted(entries, key=lambda e: e[0]):
+        entry.unlink(missing_ok=True)
+        total -= size
+        if total <= 0.8 * limit:
+            return
 
 
 def salt(sources: Sequence[Path], libraries: Sequence[str] = ("mink", "mujoco", "numpy")) -> bytes:
@@ -83,10 +125,14 @@ class DiskCache:
             arrays = folder / f"{key}.npz"
             if arrays.is_file():
                 with np.load(io.BytesIO(arrays.read_bytes()), allow_pickle=False) as z:
-                    return {name: z[name] for name in z.files}
+                    answer: Arrays | str = {name: z[name] for name in z.files}
+                _used(arrays)
+                return answer
             failed = folder / f"{key}.txt"
             if failed.is_file():
-                return failed.read_text(encoding="utf-8")
+                message = failed.read_text(encoding="utf-8")
+                _used(failed)
+                return message
         except (OSError, ValueError, KeyError):
             return None
         return None
@@ -104,5 +150,14 @@ class DiskCache:
                 buf = io.BytesIO()
                 np.savez(buf, **dict(answer))  # type: ignore[arg-type]  # numpy's stub types allow_pickle among the arrays
                 write_bytes_atomic(folder / f"{key}.npz", buf.getvalue())
+            prune(folder.parent, limit_bytes())
         except OSError:
             pass
+
+
+def _used(entry: Path) -> None:
+    """Mark an entry used now (its modification time: what ``prune`` orders by)."""
+    try:
+        os.utime(entry)
+    except OSError:
+        pass

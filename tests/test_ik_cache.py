@@ -187,3 +187,34 @@ def test_the_velocity_law_solves_with_scipys_own_lapack_without_importing_scipy(
     import sys
     out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == ["False", "True"], out
+
+
+def test_the_cache_keeps_under_its_limit_removing_the_least_recently_used_first(tmp_path, monkeypatch):
+    """DEZNIRO_CACHE_MB = 1 and entries of 0.35 MB in two kinds: a third and a fourth entry each remove the
+    least recently used one (down to 0.8 MB), an entry read just before survives, and the kept ones read back."""
+    import time
+
+    from dezniro.cache import DiskCache
+
+    monkeypatch.setenv("DEZNIRO_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("DEZNIRO_CACHE_MB", "1")
+    a, b = DiskCache("one", b"code"), DiskCache("two", b"code")
+    blob = {"x": np.arange(43_750, dtype=np.float64)}  # 0.35 MB
+    keys = {name: (cache, cache.key(name.encode())) for name, cache in
+            (("first", a), ("second", b), ("third", a), ("fourth", b))}
+    for name in ("first", "second", "third"):
+        cache, key = keys[name]
+        cache.put(key, blob)
+        time.sleep(0.02)
+    assert len(list(tmp_path.rglob("*.npz"))) == 2  # the third put found 1.05 MB: the oldest, "first", went (0.7 MB left)
+    assert a.get(keys["first"][1]) is None
+    time.sleep(0.02)
+    assert isinstance(a.get(keys["third"][1]), dict)  # read now: the most recently used
+    time.sleep(0.02)
+    cache, key = keys["fourth"]
+    cache.put(key, blob)  # 1.05 MB again: "second" (unused since it was kept) goes, "third" stays
+    assert b.get(keys["second"][1]) is None
+    assert a.get(keys["third"][1])["x"].tobytes() == blob["x"].tobytes() and isinstance(b.get(key), dict)
+    monkeypatch.setenv("DEZNIRO_CACHE_MB", "not a number")  # the default limit, 512 MB: nothing removed
+    a.put(a.key(b"fifth"), blob)
+    assert len(list(tmp_path.rglob("*.npz"))) == 3
