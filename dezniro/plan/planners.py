@@ -72,8 +72,8 @@ class GoalMetrics(MetricsRecord):
 @dataclass(frozen=True)
 class MoreGoalsMetrics(MetricsRecord):
     """One roadmap answering many queries: the goals asked beyond the first and how many it reaches, the
-    time of the first query's roadmap and search, of the one search from the start that serves every other
-    goal, and of each further goal on average [s]."""
+    time of the first query on the built roadmap (joining start and goal, then Dijkstra to the goal), of the
+    one search from the start that serves every other goal, and of each further goal on average [s]."""
 
     more_goals: int
     more_goals_found: int
@@ -308,7 +308,6 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
         metrics = PrmMetrics(drawn, len(samples.accepted), len(samples.accepted), len(lazy.edges),
                              LazyMetrics(int(np.count_nonzero(lazy.status)), lazy.searches))
     else:
-        t0 = time.perf_counter()
         roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
         resampling = None
         if c.resample_degree:
@@ -319,6 +318,7 @@ def plan_prm(c: PrmConfig, space: Space, start: Start, goal: Start, res: float,
             roadmap = prm.build_roadmap(checker, samples.accepted, c.min_dist_m, c.max_dist_m, res)
             resampling = ResampleMetrics(len(lonely), len(prm.isolated(roadmap, c.resample_degree)),
                                          len(more.accepted))
+        t0 = time.perf_counter()  # the query alone: the roadmap is the multi-query planner's shared part
         path = prm.query(roadmap, checker, start, goal).path
         first_s = time.perf_counter() - t0
         many = more_goals(c, roadmap, checker, start, first_s) if c.more_goals_m else None
