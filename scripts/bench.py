@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import compileall
+import contextlib
 import json
 import math
 import os
@@ -26,7 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -348,12 +349,28 @@ def _plans(name: str, seeds: int, overrides: tuple[str, ...] = ()) -> tuple[list
     reference on the same C-space and check)."""
     sc = load(name, list(overrides))
     times, lengths, optimum = [], [], float("nan")
-    for seed in range(seeds):
-        m = make_plan(sc.params, sc.source, seed, 0.0).metrics
-        times.append(m.planning_wall_s)
-        lengths.append(m.path_length_m if m.path_length_m is not None else float("nan"))
-        optimum = m.optimal_length_m if m.optimal_length_m is not None else float("nan")
+    with plans_computed():
+        for seed in range(seeds):
+            m = make_plan(sc.params, sc.source, seed, 0.0).metrics
+            times.append(m.planning_wall_s)
+            lengths.append(m.path_length_m if m.path_length_m is not None else float("nan"))
+            optimum = m.optimal_length_m if m.optimal_length_m is not None else float("nan")
     return times, lengths, optimum
+
+
+@contextlib.contextmanager
+def plans_computed() -> Iterator[None]:
+    """The plan cache off (``DEZNIRO_CACHE_DIR=off``) inside: a planner's benchmark times its planning, not
+    a read of the answer it kept on disk the last time the bench ran."""
+    before = os.environ.get("DEZNIRO_CACHE_DIR")
+    os.environ["DEZNIRO_CACHE_DIR"] = "off"
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ["DEZNIRO_CACHE_DIR"]
+        else:
+            os.environ["DEZNIRO_CACHE_DIR"] = before
 
 
 def bench_planning() -> dict[str, dict[str, float]]:
