@@ -237,7 +237,7 @@ def test_a_path_written_by_a_run_drives_as_the_run_did(tmp_path):
                "--set", f"path.file='{tmp_path / 'a' / 'path.csv'}'", "--set", "planner.smooth=false")
     assert proc.returncode == 0, proc.stderr
     again = json.loads((tmp_path / "b" / "metrics.json").read_text())
-    assert again["file_path_valid"] is True and again["planning_wall_s"] < first["planning_wall_s"]
+    assert again["file_path_valid"] is True and "roadmap_edges" in first and "roadmap_edges" not in again  # no PRM
     assert again["path_length_m"] == pytest.approx(first["path_length_m"], abs=1e-5)
     assert again["time_to_goal_s"] == first["time_to_goal_s"]
     a, b = np.load(tmp_path / "a" / "trajectory.npz"), np.load(tmp_path / "b" / "trajectory.npz")
