@@ -247,3 +247,24 @@ def test_the_position_kind_draws_its_reference_with_the_twist_laws_joint_angles(
             p = data.site("left/tcp").xpos
             radial.append(abs(np.hypot(p[0] - centre[0], p[1] - centre[1]) - 0.05))
     assert max(radial) < 1e-3
+
+
+def test_the_pseudoinverse_solves_the_same_where_scipys_layout_is_not_found(monkeypatch):
+    """twist._flapack falls back to SciPy's own import when its compiled module is not where this SciPy keeps
+    it (another build): the same dposv, the same pseudoinverse to the bit."""
+    import importlib.util
+    import sys
+
+    from dezniro.kinematics import twist
+
+    j = np.random.default_rng(9).normal(size=(6, 7))
+    expected = twist.dpinv(j, 1e-3)
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "scipy" else real_find_spec(name, *a))
+    monkeypatch.delitem(sys.modules, "scipy.linalg._flapack", raising=False)
+    monkeypatch.setattr(twist, "_LAPACK", [])
+    again = twist.dpinv(j, 1e-3)
+    from scipy.linalg.lapack import dposv
+
+    assert twist._dposv() is dposv and again.tobytes() == expected.tobytes()
