@@ -94,7 +94,7 @@ def run(scenario: str | Path | Scenario[Any], overrides: Sequence[str] = (),
             reason = f"{reason} ({result.hint})"
         return Result(success, result.record, reason, None, result.arrays, dict(result.metrics), result.summary)
     prepared = runner.preflight(sc, video, instances)
-    folder = runner.prepare_out_dir(Path(out), force=False, name=sc.name)
+    folder = runner.prepare_out_dir(Path(out), force=False, name=sc.name, taken="give another out folder")
     try:
         report = runner.execute(sc, folder.path, video=video, prepared=prepared)
     finally:

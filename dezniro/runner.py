@@ -168,14 +168,16 @@ def create_unique(base: Path) -> Path:
 RUN_MARKERS = ("run.json", "metrics.json", "sweep.json", "tune.json")  # what a folder of a run holds
 
 
-def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear: bool = False) -> OutDir:
+def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear: bool = False,
+                    taken: str = "pass --force to overwrite it") -> OutDir:
     """The run's output folder.
 
     Without ``out_dir`` a fresh folder ``runs/<name>-<timestamp>[-k]`` is created exclusively. A given
     ``out_dir`` is created if missing and locked for the run (``flock``, released by the OS if the run dies);
-    one that another run holds, or that has files in it (without ``force``), is an error. With ``force`` and
-    ``clear`` (``run-scenario --force``) the previous run's files are removed first, so none of another
-    scenario's outputs stay beside the new ones; a folder with files but no run in it is never cleared.
+    one that another run holds, or that has files in it (without ``force``), is an error, whose message ends
+    with ``taken`` (what the caller's user can do about it). With ``force`` and ``clear`` (``--force``) the
+    previous run's files are removed first, so none of another run's outputs stay beside the new ones; a
+    folder with files but no run in it is never cleared.
     """
     if out_dir is None:
         return OutDir(create_unique(default_out_dir(name)))
@@ -202,7 +204,7 @@ def prepare_out_dir(out_dir: Path | None, force: bool, name: str = "run", clear:
 
     others = [p for p in out_dir.iterdir() if p.name != LOCK_FILE]
     if others and not force:
-        raise refuse(f"output folder {out_dir} already exists and is not empty; pass --force to overwrite it")
+        raise refuse(f"output folder {out_dir} already exists and is not empty; {taken}")
     if others and clear:
         if not any((out_dir / marker).is_file() for marker in RUN_MARKERS):
             raise refuse(f"output folder {out_dir} holds files that are not a run's (no "

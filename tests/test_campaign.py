@@ -279,6 +279,7 @@ def _interrupt_then_resume(proc: subprocess.Popen, out: Path) -> None:
     (["arm-pid", "--seeds", "0..3", "--backend", "ray", "--address", "127.0.0.1:9"], "no Ray cluster reachable"),
     (["arm-pid", "--seeds", "0..3", "--backend", "dask"], "expected local or ray"),
     (["arm-pid", "--seeds", "0..3", "--resume"], "--resume needs --out"),
+    (["arm-pid", "--seeds", "0..3", "--resume", "--force", "--out", "s"], "--resume and --force"),
 ])
 def test_bad_sweep_input_is_one_line_exit_2_and_nothing_starts(args, message, tmp_path):
     proc = subprocess.run([str(BIN / "run-sweep"), *args], capture_output=True, text=True, timeout=120,
@@ -342,6 +343,38 @@ def test_bad_tune_input_is_one_line_and_exit_2(args, message, tmp_path):
     proc = subprocess.run([str(BIN / "run-tune"), *args], capture_output=True, text=True, timeout=120,
                           cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr, proc.stderr
+
+
+def test_a_sweep_folder_taken_says_how_to_go_on_and_force_starts_it_again(tmp_path):
+    """run-sweep into a folder holding a sweep: refused in one line naming --resume and --force; --force starts
+    the sweep again there (the previous sweep's runs gone); a folder that holds no run is never cleared, and
+    run-tune says the same of its folder."""
+    def sweep(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([str(BIN / "run-sweep"), "arm-pid", "--jobs", "1", "--quiet", *args],
+                              capture_output=True, text=True, timeout=300, check=False)
+
+    out = tmp_path / "sweep"
+    assert sweep("--seeds", "0..1", "--out", str(out)).returncode == 0
+    taken = sweep("--seeds", "2..2", "--out", str(out))
+    assert taken.returncode == 2 and taken.stderr.count("\n") == 1, taken.stderr
+    assert "--resume" in taken.stderr and "--force" in taken.stderr
+    again = sweep("--seeds", "2..2", "--out", str(out), "--force")
+    assert again.returncode == 0, again.stderr
+    rows = read_csv(out / "sweep.csv")
+    assert [r["seed"] for r in rows] == ["2"] and len([p for p in out.iterdir() if p.name.startswith("run-")]) == 1
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    refused = sweep("--seeds", "0..0", "--out", str(mine), "--force")
+    assert refused.returncode == 2 and "not clearing it" in refused.stderr
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    tune = subprocess.run([str(BIN / "run-tune"), "arm-step-itae", "--out", str(mine)], capture_output=True,
+                          text=True, timeout=120, check=False)
+    assert tune.returncode == 2 and "--force" in tune.stderr and tune.stderr.count("\n") == 1, tune.stderr
+    tune = subprocess.run([str(BIN / "run-tune"), "arm-step-itae", "--out", str(mine), "--force"],
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert tune.returncode == 2 and "not clearing it" in tune.stderr
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
 
 
 def test_a_sweep_started_with_ctrl_c_ignored_ignores_it_in_its_workers_too(tmp_path):

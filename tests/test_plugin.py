@@ -359,3 +359,15 @@ def test_the_readmes_api_example_runs_as_written(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "True None" and lines[1] == "0.042 m" and lines[2].startswith("(6001, 3)")
     assert lines[3].startswith("True worst held error")
+
+
+def test_the_python_api_refuses_a_taken_folder_saying_what_to_do(tmp_path):
+    """dezniro.run(..., out=folder) into a folder with files: an OutputError that names the folder and asks
+    for another (the API has no --force), the folder left as it was."""
+    from dezniro.errors import OutputError
+
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="give another out folder") as err:
+        dezniro.run("arm-pid", out=tmp_path)
+    assert str(tmp_path) in str(err.value) and "--force" not in str(err.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]

@@ -39,6 +39,9 @@ def sweep_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, help="workers (default: every CPU this process may use, or the cluster's)")
     p.add_argument("--out", type=Path, help="output folder (default runs/<name>-sweep-<timestamp>/)")
     p.add_argument("--resume", action="store_true", help="go on with a sweep in --out: skip its complete runs")
+    p.add_argument("--force", action="store_true",
+                   help="start the sweep in --out again: the previous sweep's files are removed first (a folder "
+                        "that holds no run is never cleared)")
     p.add_argument("--video", action="store_true", help="render every run's video (off by default; implies "
                                                         "--outputs full)")
     p.add_argument("--outputs", choices=("lean", "full"), default="lean",
@@ -74,6 +77,8 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
         check_jobs(args.jobs)
         if args.resume and args.out is None:
             raise InputError("--resume needs --out: the folder of the sweep to go on with")
+        if args.resume and args.force:
+            raise InputError("--resume and --force: go on with the sweep in --out, or start it again, not both")
         if args.resume and not (args.out / "sweep.json").is_file():
             raise InputError(f"--resume: {args.out} holds no sweep (no sweep.json)")
         plan = make_plan(args.scenario, args.grid, args.seeds, args.set, args.metric)
@@ -92,7 +97,8 @@ def _sweep_main(argv: Sequence[str] | None) -> int:
         print("run-sweep: interrupted before the sweep started", file=sys.stderr)
         return 130
     try:
-        out = runner.prepare_out_dir(args.out, args.resume, f"{plan.name}-sweep")
+        out = runner.prepare_out_dir(args.out, args.resume or args.force, f"{plan.name}-sweep", clear=args.force,
+                                     taken="pass --resume to go on with the sweep in it, or --force to start again")
         print(f"run-sweep: {len(plan.runs)} runs of {plan.base.stem} on {backend.name} ({backend.workers} "
               f"workers) into {out.path}/", flush=True)
         try:
@@ -147,6 +153,9 @@ def _tune_main(argv: Sequence[str] | None) -> int:
     p.add_argument("--address")
     p.add_argument("--jobs", type=int, help="workers (default: every CPU this process may use)")
     p.add_argument("--out", type=Path)
+    p.add_argument("--force", action="store_true",
+                   help="tune into --out again: the previous tuning's files are removed first (a folder that "
+                        "holds no run is never cleared)")
     args = p.parse_args(argv)
     if args.list:
         for name, path in tuning_files().items():
@@ -162,7 +171,7 @@ def _tune_main(argv: Sequence[str] | None) -> int:
         print(f"run-tune: error: {err}", file=sys.stderr)
         return err.exit_code
     try:
-        out = runner.prepare_out_dir(args.out, False, f"{spec.name}-tune")
+        out = runner.prepare_out_dir(args.out, args.force, f"{spec.name}-tune", clear=args.force)
         try:
             return run_tuning(spec, backend, out.path)
         finally:
