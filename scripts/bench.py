@@ -285,7 +285,8 @@ def print_floors(r: dict[str, Any]) -> None:
 
 def bench_realtime(prefix: str = "") -> dict[str, dict[str, float]]:
     """Sim seconds per wall second of every scenario that simulates (whose name starts with ``prefix``),
-    headless (planning included for drive)."""
+    headless, in this process, its IK and planning computed (the plan cache off; a process's own in-memory
+    caches of a map's grids stay, as they always have)."""
     out: dict[str, dict[str, float]] = {}
     for name in scenario_files():
         if not name.startswith(prefix):
@@ -295,9 +296,10 @@ def bench_realtime(prefix: str = "") -> dict[str, dict[str, float]]:
             continue  # no physics
         walls, sim = [], 0.0
         for _ in range(3 if name.startswith(("drive", "brick", "pick")) else 5):
-            t0 = time.perf_counter()
-            sim = run_task(task_of(sc), sc, ALL_CORES).sim_time_s
-            walls.append(time.perf_counter() - t0)
+            with plans_computed():  # the IK and the planning computed in every run, as the table says
+                t0 = time.perf_counter()
+                sim = run_task(task_of(sc), sc, ALL_CORES).sim_time_s
+                walls.append(time.perf_counter() - t0)
         wall = min(walls)  # best of N: the run's own cost, least disturbed by the shared machine
         out[name] = {"sim_s": sim, "wall_s": wall, "realtime_factor": sim / wall}
     return out
