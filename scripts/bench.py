@@ -375,6 +375,20 @@ def plans_computed() -> Iterator[None]:
             os.environ["DEZNIRO_CACHE_DIR"] = before
 
 
+def bench_many_queries(repeats: int = 3) -> dict[str, float]:
+    """The lab's one roadmap for many queries (``plan-prm-many-queries``), best of ``repeats``: a query on the
+    built roadmap (join start and goal, Dijkstra to the goal), the one search from the start that serves the
+    further goals, and each further goal on average [s]."""
+    sc = load("plan-prm-many-queries")
+    best: dict[str, float] = {}
+    with plans_computed():
+        for _ in range(repeats):
+            m = make_plan(sc.params, sc.source, sc.seed, 0.0).metrics.planner
+            for key in ("first_query_wall_s", "start_tree_wall_s", "per_goal_wall_s"):
+                best[key] = min(best.get(key, math.inf), float(getattr(m.many, key)))
+    return {**best, "query_over_goal": best["first_query_wall_s"] / best["per_goal_wall_s"]}
+
+
 def bench_planning() -> dict[str, dict[str, float]]:
     """Planning wall time on the lab's map, ours (the exact disc check; the lab's pixel check for one row)
     and OMPL's (the pixel check) on the same start and goal, in this one process run: the lab's PRM (2000
@@ -406,6 +420,7 @@ def bench_planning() -> dict[str, dict[str, float]]:
     out["plan-rrt-connect to 2 %"] = {
         "solve_s": statistics.median(times) / within if within else float("inf"), "within_2pct": within,
         "length_m": statistics.median(lengths), "optimal_m": optimum}
+    out["plan-prm-many-queries"] = bench_many_queries()
     pixel_optimum = out["plan-prm-lab-pixels"]["optimal_m"]
     script = Path(__file__).with_name("ompl_bench.py")
     try:
@@ -425,6 +440,8 @@ def print_planning(section: dict[str, dict[str, float]]) -> None:
     print("\n| planner (lab map, start to goal) | solve time [s] | path length [m] | optimum [m] |")
     print("|---|---|---|---|")
     for name, r in section.items():
+        if name == "plan-prm-many-queries":
+            continue  # printed below
         if "solve_s" in r:
             extra = f" ({r['samples']:.0f} samples)" if "samples" in r else ""
             extra += f" ({100 * r['within_2pct']:.0f} % of runs within 2 %)" if "within_2pct" in r else ""
@@ -433,6 +450,11 @@ def print_planning(section: dict[str, dict[str, float]]) -> None:
             print(f"| {name}{extra} | {r['solve_s']:.4f} | {r['length_m']:.2f} | {r['optimal_m']:.2f} |")
         else:
             print(f"| {name} | {r.get('note')} | | |")
+    many = section.get("plan-prm-many-queries")
+    if many:
+        print(f"\none roadmap, many queries: a query {1e3 * many['first_query_wall_s']:.1f} ms, the search from the "
+              f"start {1e3 * many['start_tree_wall_s']:.1f} ms, a further goal {1e3 * many['per_goal_wall_s']:.2f} ms "
+              f"({many['query_over_goal']:.0f}x less than a query)")
 
 
 def bench_robustness(name: str = "brick-pass", seeds: int = 20) -> dict[str, Any]:
