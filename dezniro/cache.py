@@ -137,6 +137,12 @@ class DiskCache:
             return None
         return None
 
+    def arrays(self, key: str | None, *names: str) -> Arrays | None:
+        """The arrays kept under ``key`` if they are an answer of arrays holding every one of ``names``, else
+        None (no cache, no entry, an error's message, or an entry of another layout: computed again)."""
+        kept = self.get(key)
+        return kept if isinstance(kept, dict) and set(names) <= set(kept) else None
+
     def put(self, key: str | None, answer: Mapping[str, NDArray[Any]] | str) -> None:
         """Keep an answer; a write that fails keeps nothing."""
         folder = self.folder

@@ -49,8 +49,8 @@ class DistanceField:
         lattice, then scipy's exact Euclidean distance transform; kept on disk (``dezniro.cache``) like the
         C-space, so a map's field computed before is read back without scipy.ndimage."""
         key = GRIDS.key(b"distance", grid_bytes(grid))
-        kept = GRIDS.get(key)
-        if isinstance(kept, dict) and {"distance", "spacing", "origin"} <= set(kept):
+        kept = GRIDS.arrays(key, "distance", "spacing", "origin")
+        if kept is not None:
             x, y = kept["origin"].tolist()
             return cls(kept["distance"], float(kept["spacing"][0]), (x, y))
         from scipy import ndimage  # 0.3 s to import

@@ -215,8 +215,8 @@ def dilate(grid: OccupancyMap, kind: Footprint, width_m: float) -> OccupancyMap:
     map dilated before is read back, the very cells, without scipy.ndimage (0.3 s to import).
     """
     key = GRIDS.key(b"cspace", grid_bytes(grid), repr((kind, width_m)).encode())
-    kept = GRIDS.get(key)
-    if isinstance(kept, dict) and kept.get("occupied") is not None and kept["occupied"].shape == grid.shape:
+    kept = GRIDS.arrays(key, "occupied")
+    if kept is not None and kept["occupied"].shape == grid.shape:
         return OccupancyMap(occupied=kept["occupied"].astype(bool), resolution_m=grid.resolution_m,
                             origin_m=grid.origin_m)
     from scipy import ndimage  # 0.3 s to import: the runs that plan import it, not every run

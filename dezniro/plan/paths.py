@@ -67,17 +67,17 @@ def _nearest_square_m(centres: NDArray[np.float64], half_m: float, pts: NDArray[
     out = np.empty(len(pts))
     for start in range(0, len(pts), CHUNK):
         chunk = pts[start : start + CHUNK]
-        d0 = _square_distance(centres, half_m, chunk[0])
+        d0 = _distances(centres, half_m, chunk[:1])[0]
         reach = float(np.hypot(chunk[:, 0] - chunk[0, 0], chunk[:, 1] - chunk[0, 1]).max())
         near = centres[d0 <= d0.min() + 2 * reach + 4 * half_m * 1e-9]  # a nanometre's slack for rounding
-        gap = np.abs(near[None, :, :] - chunk[:, None, :]) - half_m
-        out[start : start + len(chunk)] = np.linalg.norm(np.maximum(gap, 0.0), axis=2).min(axis=1)
+        out[start : start + len(chunk)] = _distances(near, half_m, chunk).min(axis=1)
     return out
 
 
-def _square_distance(centres: NDArray[np.float64], half_m: float, p: NDArray[np.float64]) -> NDArray[np.float64]:
-    gap = np.abs(centres - p[None, :]) - half_m
-    return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=1))
+def _distances(centres: NDArray[np.float64], half_m: float, pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distances [m] (len(pts), len(centres)) from each point to each square of half side ``half_m``."""
+    gap = np.abs(centres[None, :, :] - pts[:, None, :]) - half_m
+    return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=2))
 
 
 def min_clearance_m(original: OccupancyMap, path: NDArray[np.float64], robot_radius_m: float) -> float:

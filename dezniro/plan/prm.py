@@ -147,8 +147,8 @@ def build_roadmap(
     """Connect the nodes: every candidate pair whose segment is free in the C-space becomes an edge (a roadmap
     built before on the same checker and nodes is read back from disk, ``ROADMAPS``)."""
     key = _roadmap_key(b"checked", cspace, nodes, min_dist_m, max_dist_m, resolution_m)
-    kept = ROADMAPS.get(key)
-    if isinstance(kept, dict) and kept.get("edges") is not None and kept["edges"].ndim == 2:
+    kept = ROADMAPS.arrays(key, "edges")
+    if kept is not None and kept["edges"].ndim == 2:
         edges = kept["edges"].astype(np.intp)
     else:
         pairs = candidate_pairs(nodes, min_dist_m, max_dist_m)
@@ -314,9 +314,9 @@ def lazy_query(
     Dijkstra is scipy's here (the lab's own runs in the checked roadmap's ``query``). A query answered before
     on the same checker, nodes and distances is read back from disk (``ROADMAPS``)."""
     key = _roadmap_key(b"lazy", cspace, nodes, *start, *goal, min_dist_m, max_dist_m, resolution_m)
-    kept = ROADMAPS.get(key)
+    kept = ROADMAPS.arrays(key, "path", "cost", "edges", "status", "searches")
     all_nodes = np.vstack([nodes, start, goal])
-    if isinstance(kept, dict) and {"path", "cost", "edges", "status", "searches"} <= set(kept):
+    if kept is not None:
         return LazyQuery(path=kept["path"], cost_m=float(kept["cost"][0]), nodes=all_nodes,
                          edges=kept["edges"].astype(np.intp), status=kept["status"],
                          searches=int(kept["searches"][0]))

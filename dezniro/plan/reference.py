@@ -36,8 +36,8 @@ def reference_path(
     computed before on the same inputs is read back from disk (``REFERENCES``), the very numbers."""
     query = np.array([start, goal], dtype=float).tobytes() + np.float64(resolution_m).tobytes()
     key = REFERENCES.key(grid_bytes(grid), checker.identity(), query)
-    kept = REFERENCES.get(key)
-    if isinstance(kept, dict) and "path" in kept and kept["path"].ndim == 2:
+    kept = REFERENCES.arrays(key, "path")
+    if kept is not None and kept["path"].ndim == 2:
         return np.asarray(kept["path"], dtype=float)
     path = _search(grid, checker, start, goal, resolution_m)
     REFERENCES.put(key, {"path": path})
